@@ -1,0 +1,1 @@
+"""The ``pstudio`` command line and the end-to-end workflows (demo report)."""

@@ -1,0 +1,144 @@
+"""``pstudio``: the Periodic Studio command line (contract in DESIGN.md).
+
+Errors follow one contract: a single line on stderr starting with ``error:``, exit
+status 2 for bad input (:class:`periodic.InvalidArgumentError`, bad options), 1 for a
+numerical failure (:class:`periodic.NumericalError`), and no traceback unless ``--debug``.
+With ``--json`` exactly one JSON object is written to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import traceback
+
+from periodic import InvalidArgumentError, NumericalError
+
+__all__ = ["main"]
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors become one ``error:`` line (exit 2)."""
+
+    def error(self, message):  # noqa: D102 - argparse hook
+        raise _UsageError(message)
+
+
+def _json_default(obj):
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def _clean(obj):
+    """Replace non-finite floats by None so that the output is strict JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _emit(result: dict, as_json: bool, human) -> None:
+    if as_json:
+        sys.stdout.write(json.dumps(_clean(result), default=_json_default) + "\n")
+    else:
+        human(result)
+
+
+def _print_analysis(r: dict) -> None:
+    unit = "s" if r["time"] == "continuous" else "samples"
+    fl = r["floquet"]
+    print(f"{r['time']} periodic system, period {r['period']} {unit}, {r['n_states']} states")
+    print(f"spectral radius {fl['spectral_radius']:.12g} -> {'stable' if fl['stable'] else 'UNSTABLE'}")
+    label = "exponent log(mu)/T" if r["time"] == "continuous" else "exponent mu^(1/N)"
+    print(f"{'multiplier':>36}   {label}")
+    for (mr, mi), (er, ei) in zip(fl["multipliers"], fl["exponents"]):
+        print(f"{mr:>17.10g} {mi:+.10g}j   {er:.10g} {ei:+.10g}j")
+    h2 = r["h2_norm"]
+    print("H2 norm: " + ("undefined (unstable or feedthrough)" if h2 is None else f"{h2:.12g}"))
+    print(f"Liouville check: relative error {fl['liouville_error']:.2e}")
+
+
+def _cmd_analyze(args) -> int:
+    from studio.analysis import analyze
+    from studio.plant_loader import load_plant, parse_params
+
+    system = load_plant(args.plant, parse_params(args.param))
+    result = analyze(system)
+    result["plant"] = args.plant
+    _emit(result, args.json, _print_analysis)
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from studio.demo import run_demo
+
+    out = run_demo(args.out, progress=sys.stderr)
+    print(f"report written to {out}", file=sys.stderr)
+    return 0
+
+
+def _build_parser() -> _Parser:
+    parser = _Parser(prog="pstudio", description="Periodic Studio: analysis and design of periodic linear systems.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("analyze", help="Floquet multipliers/exponents and H2 norm of a plant")
+    p.add_argument("plant", metavar="PLANT", help="built-in name, .npz/.json file, or module:function")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser("demo", help="run the studio's main job and write a report (Markdown + PNG)")
+    p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``pstudio`` console script; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except _UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except InvalidArgumentError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except NumericalError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: still one line, unless --debug
+        if debug:
+            traceback.print_exc()
+        print(f"error: internal error ({type(exc).__name__}: {exc}); rerun with --debug", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

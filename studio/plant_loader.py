@@ -1,0 +1,190 @@
+"""Resolve the ``PLANT`` argument of ``pstudio``: built-in name, plant file, or callable.
+
+* a built-in name from :data:`plants.BUILTIN` (``rotor-blade``, ``mathieu``, ...);
+* a discrete plant file, ``.npz`` (read with ``allow_pickle=False``) or ``.json`` (the same
+  keys as nested lists), holding arrays of shape (N, rows, cols):
+  ``A`` and optionally ``B``, ``C``, ``D`` (analysis), or a generalized plant
+  ``A, B1, B2, C1, D11, D12`` and optionally ``C2, D21, D22`` (missing D blocks are zero,
+  missing ``C2`` means state feedback);
+* ``package.module:function`` returning a periodic system; ``--param name=value`` are
+  passed to it (and to built-in plants) as keyword arguments.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import json
+from pathlib import Path
+
+import numpy as np
+
+from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem, InvalidArgumentError
+
+__all__ = ["parse_params", "parse_value", "load_plant", "load_plant_file", "plant_from_arrays"]
+
+_GENERALIZED_KEYS = ("B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")
+
+
+def parse_value(text: str):
+    """``true``/``false`` -> bool, numbers -> int/float, JSON lists -> lists, else the string."""
+    low = text.strip().lower()
+    if low in ("true", "yes", "on"):
+        return True
+    if low in ("false", "no", "off"):
+        return False
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_params(items: list[str] | None) -> dict:
+    """Parse repeated ``--param name=value`` options."""
+    params = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InvalidArgumentError("--param", f"expected name=value, got {item!r}")
+        name, value = item.split("=", 1)
+        name = name.strip()
+        if not name.isidentifier():
+            raise InvalidArgumentError("--param", f"{name!r} is not a valid parameter name")
+        params[name] = parse_value(value)
+    return params
+
+
+def plant_from_arrays(arrays: dict, source: str) -> DiscretePeriodicSystem:
+    """Build a discrete (generalized) plant from a mapping of arrays."""
+    keys = set(arrays)
+    if "A" not in keys:
+        raise InvalidArgumentError("PLANT", f"{source}: no array 'A' (found {sorted(keys)})")
+    unknown = keys - {"A", "B", "C", "D", *_GENERALIZED_KEYS}
+    if unknown:
+        raise InvalidArgumentError("PLANT", f"{source}: unknown keys {sorted(unknown)}")
+    A = arrays["A"]
+    if not keys & set(_GENERALIZED_KEYS):
+        return DiscretePeriodicSystem(A, arrays.get("B"), arrays.get("C"), arrays.get("D"))
+    for need in ("B1", "B2", "C1"):
+        if need not in keys:
+            raise InvalidArgumentError("PLANT", f"{source}: a generalized plant needs {need}")
+    if {"B", "C", "D"} & keys:
+        raise InvalidArgumentError("PLANT", f"{source}: mix of B/C/D and generalized-plant keys")
+    try:
+        A = np.asarray(A, dtype=float)
+        B1, B2, C1 = (np.asarray(arrays[k], dtype=float) for k in ("B1", "B2", "C1"))
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError("PLANT", f"{source}: arrays must be numeric ({exc})") from None
+    if A.ndim != 3:
+        raise InvalidArgumentError("A", f"must have shape (N, n, n), got {A.shape}")
+    N = A.shape[0]
+    for name, arr in (("B1", B1), ("B2", B2), ("C1", C1)):
+        if arr.ndim != 3 or arr.shape[0] != N:
+            raise InvalidArgumentError(name, f"must have shape ({N}, rows, cols), got {arr.shape}")
+    mw, mu, pz = B1.shape[2], B2.shape[2], C1.shape[1]
+    feedback = "C2" in keys
+    if not feedback:
+        for k in ("D21", "D22"):
+            if k in keys:
+                raise InvalidArgumentError(k, "given without C2")
+    C2 = np.asarray(arrays["C2"], dtype=float) if feedback else np.zeros((N, 0, A.shape[1]))
+    if C2.ndim != 3 or C2.shape[0] != N:
+        raise InvalidArgumentError("C2", f"must have shape ({N}, rows, cols), got {C2.shape}")
+    py = C2.shape[1]
+
+    def block(name, shape):
+        if name not in arrays:
+            return np.zeros((N,) + shape)
+        arr = np.asarray(arrays[name], dtype=float)
+        if arr.shape != (N,) + shape:
+            raise InvalidArgumentError(name, f"must have shape {(N,) + shape}, got {arr.shape}")
+        return arr
+
+    D11, D12 = block("D11", (pz, mw)), block("D12", (pz, mu))
+    D21, D22 = block("D21", (py, mw)), block("D22", (py, mu))
+    B = np.concatenate([B1, B2], axis=2)
+    C = np.concatenate([C1, C2], axis=1)
+    D = np.concatenate([np.concatenate([D11, D12], axis=2), np.concatenate([D21, D22], axis=2)], axis=1)
+    return DiscretePeriodicSystem(A, B, C, D, ncon=mu, nmeas=py)
+
+
+def load_plant_file(path: Path) -> DiscretePeriodicSystem:
+    """Read a ``.npz`` (no pickles) or ``.json`` discrete plant file."""
+    if not path.is_file():
+        raise InvalidArgumentError("PLANT", f"no such file: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except ValueError as exc:
+            if "pickle" in str(exc).lower():
+                raise InvalidArgumentError("PLANT", f"{path}: contains pickled objects; refusing to load them") from None
+            raise InvalidArgumentError("PLANT", f"{path}: not a valid .npz file ({exc})") from None
+        except (OSError, EOFError) as exc:
+            raise InvalidArgumentError("PLANT", f"{path}: not a valid .npz file ({exc})") from None
+    elif suffix == ".json":
+        try:
+            raw = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InvalidArgumentError("PLANT", f"{path}: not valid JSON ({exc})") from None
+        if not isinstance(raw, dict):
+            raise InvalidArgumentError("PLANT", f"{path}: the JSON document must be an object of arrays")
+        arrays = {}
+        for k, v in raw.items():
+            try:
+                arr = np.array(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(k, f"{path}: must be a numeric (N, rows, cols) nested list") from None
+            arrays[k] = arr
+    else:
+        raise InvalidArgumentError("PLANT", f"{path}: plant files must be .npz or .json")
+    return plant_from_arrays(arrays, str(path))
+
+
+def _call(func, params: dict, label: str):
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):
+        sig = None
+    if sig is not None:
+        accepts_kwargs = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        if not accepts_kwargs:
+            unknown = sorted(set(params) - set(sig.parameters))
+            if unknown:
+                known = ", ".join(sig.parameters) or "none"
+                raise InvalidArgumentError("--param", f"{label} has no parameter {unknown[0]!r} (known: {known})")
+    try:
+        system = func(**params)
+    except InvalidArgumentError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError("--param", f"{label}: {exc}") from None
+    if not isinstance(system, (ContinuousPeriodicSystem, DiscretePeriodicSystem)):
+        raise InvalidArgumentError("PLANT", f"{label} returned {type(system).__name__}, not a periodic system")
+    return system
+
+
+def load_plant(spec: str, params: dict | None = None):
+    """Resolve a ``PLANT`` argument (see the module docstring)."""
+    from plants import BUILTIN
+
+    params = dict(params or {})
+    if spec in BUILTIN:
+        return _call(BUILTIN[spec], params, spec)
+    path = Path(spec)
+    if path.suffix.lower() in (".npz", ".json"):
+        if params:
+            raise InvalidArgumentError("--param", "plant files take no parameters")
+        return load_plant_file(path)
+    if ":" in spec:
+        module_name, _, func_name = spec.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as exc:
+            raise InvalidArgumentError("PLANT", f"cannot import module {module_name!r} ({exc})") from None
+        func = getattr(module, func_name, None)
+        if not callable(func):
+            raise InvalidArgumentError("PLANT", f"{module_name!r} has no callable {func_name!r}")
+        return _call(func, params, spec)
+    names = ", ".join(sorted(BUILTIN))
+    raise InvalidArgumentError("PLANT", f"unknown plant {spec!r} (built-in: {names}; or a .npz/.json file, or module:function)")
