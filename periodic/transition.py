@@ -19,7 +19,7 @@ Oteo & Ros, Phys. Rep. 470, 2009, eq. (253)):
 Every step is an exact matrix exponential, so for constant F the result is exact, and
 block-triangular structure of F (Van Loan's integrals) is preserved exactly.  All steps
 of all sub-intervals are evaluated at once: one vectorized call of F on every node,
-one batched ``scipy.linalg.expm``, and a batched product inside each sub-interval.
+one batched exponential (:mod:`periodic.expm`), and a batched product inside each sub-interval.
 The factors themselves are never multiplied together here (their product is the
 monodromy, whose eigenvalues are computed factor-wise elsewhere).
 
@@ -34,9 +34,10 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.linalg as sla
+
 
 from .errors import ConvergenceError, InvalidArgumentError
+from .expm import expm_batched
 
 __all__ = ["TransitionFactors", "magnus_factors", "transition_factors"]
 
@@ -101,7 +102,7 @@ def magnus_factors(F: Callable[[np.ndarray], np.ndarray], grid: np.ndarray, step
     C1 = _commutator(a1, a2)
     C2 = -_commutator(a1, 2.0 * a3 + C1) / 60.0
     omega = a1 + a3 / 12.0 + _commutator(-20.0 * a1 - a3 + C1, a2 + C2) / 240.0
-    E = sla.expm(omega.reshape(-1, m, m)).reshape(K, steps, m, m)
+    E = expm_batched(omega).reshape(K, steps, m, m)
     out = E[:, 0]
     for j in range(1, steps):
         out = E[:, j] @ out

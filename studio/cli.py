@@ -83,6 +83,30 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _print_design(r: dict) -> None:
+    cl = r["closed_loop"]
+    print(f"method {r['method']} ({r['solver']['name']}), {r['solver']['time_s']:.3f} s, status {r['solver']['status']}")
+    ol = r["h2_open_loop"]
+    print(f"H2 open loop   {'unstable' if ol is None else format(ol, '.10g')}")
+    print(f"H2 closed loop {r['h2_closed_loop']:.10g}  (certified; design objective {r['objective']})")
+    print(f"closed-loop spectral radius {cl['spectral_radius']:.10g} -> {'stable' if cl['stable'] else 'UNSTABLE'}")
+
+
+def _cmd_design(args) -> int:
+    from studio.design_job import run_design, save_design, split_params
+    from studio.plant_loader import load_plant, parse_params
+
+    options, plant_params = split_params(parse_params(args.param))
+    system = load_plant(args.plant, plant_params)
+    result = run_design(system, args.method, options)
+    doc = result.to_dict()
+    doc["plant"] = args.plant
+    if args.save:
+        doc["saved"] = str(save_design(result, args.save, args.plant, plant_params))
+    _emit(doc, args.json, _print_design)
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from studio.demo import run_demo
 
@@ -102,6 +126,16 @@ def _build_parser() -> _Parser:
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=_cmd_analyze)
+
+    from studio.design_job import METHODS
+
+    p = sub.add_parser("design", help="design a periodic controller and certify it")
+    p.add_argument("plant", metavar="PLANT", help="built-in name, .npz/.json generalized plant, or module:function")
+    p.add_argument("--method", required=True, choices=sorted(METHODS), help="design method")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or design option")
+    p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser("demo", help="run the studio's main job and write a report (Markdown + PNG)")
     p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")

@@ -51,3 +51,13 @@ def test_block_triangular_structure_preserved(rng):
 
     f = magnus_factors(F, np.array([0.0, 1.0]), 8)[0]
     assert np.all(f[2:, :2] == 0.0)
+
+
+def test_batched_expm_matches_scipy(rng):
+    from periodic.expm import expm_batched
+
+    X = rng.standard_normal((50, 6, 6)) * np.logspace(-3, 2, 50)[:, None, None]
+    E = expm_batched(X)
+    for k in range(50):
+        ref = sla.expm(X[k])
+        np.testing.assert_allclose(E[k], ref, rtol=1e-12 * max(1.0, np.linalg.cond(ref)), atol=1e-14 * np.abs(ref).max())

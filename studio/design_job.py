@@ -1,0 +1,104 @@
+"""The ``design`` job: dispatch ``--method`` to the design functions, save designs.
+
+Design options given with ``--param`` (the others go to the plant):
+
+* ``constant=true`` -- one static gain for the whole period (``pof``);
+* ``steps=N`` -- samples per period when a continuous plant must be discretized
+  (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from periodic import ContinuousPeriodicSystem, InvalidArgumentError
+from periodic.design import DesignResult
+
+__all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "run_design", "save_design", "load_design"]
+
+DESIGN_OPTIONS = {"constant", "steps"}
+
+#: method name -> (needs measurements, discrete only)
+METHODS = {
+    "riccati": (False, False),
+    "h2-output": (True, True),
+    "pof": (True, True),
+}
+
+
+def split_params(params: dict) -> tuple[dict, dict]:
+    """Separate design options from plant parameters."""
+    design = {k: v for k, v in params.items() if k in DESIGN_OPTIONS}
+    plant = {k: v for k, v in params.items() if k not in DESIGN_OPTIONS}
+    return design, plant
+
+
+def run_design(plant, method: str, options: dict) -> DesignResult:
+    """Run one design method on a plant (see :data:`METHODS`)."""
+    from periodic.discretize import zoh_discretize
+    from periodic.h2_design import h2_output_feedback, h2_state_feedback
+    from periodic.output_feedback import periodic_output_feedback
+
+    if method not in METHODS:
+        raise InvalidArgumentError("--method", f"unknown method {method!r} (available: {', '.join(METHODS)})")
+    needs_meas, discrete_only = METHODS[method]
+    if plant.ncon == 0:
+        raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
+    if needs_meas and plant.nmeas == 0:
+        raise InvalidArgumentError(
+            "--method", f"{method} needs measured outputs, but the plant has none (state feedback plant): use riccati"
+        )
+    if "constant" in options and method != "pof":
+        raise InvalidArgumentError("--param", "constant=... applies to --method pof only")
+    if discrete_only and isinstance(plant, ContinuousPeriodicSystem):
+        steps = options.get("steps", 28)
+        plant = zoh_discretize(plant, steps)
+    elif "steps" in options:
+        raise InvalidArgumentError("--param", "steps=... applies only when a continuous plant is discretized")
+    if method == "riccati":
+        return h2_state_feedback(plant)
+    if method == "h2-output":
+        return h2_output_feedback(plant)
+    constant = options.get("constant", False)
+    if not isinstance(constant, bool):
+        raise InvalidArgumentError("--param", f"constant must be true or false, got {constant!r}")
+    return periodic_output_feedback(plant, constant=constant)
+
+
+def save_design(result: DesignResult, path: str | Path, plant_spec: str, params: dict) -> Path:
+    """Write the controller arrays and metadata to an ``.npz`` (no pickles)."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_suffix(".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cl = result.closed_loop
+    arrays = {k: np.asarray(v) for k, v in result.controller.items() if isinstance(v, np.ndarray)}
+    np.savez(
+        path,
+        method=np.array(result.method),
+        time=np.array(cl.time),
+        period=np.array(float(cl.period)),
+        plant=np.array(plant_spec),
+        params=np.array(repr(sorted(params.items()))),
+        h2_closed_loop=np.array(result.h2_closed_loop),
+        **arrays,
+    )
+    return path
+
+
+def load_design(path: str | Path) -> dict:
+    """Read a design saved by :func:`save_design` (``allow_pickle=False``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidArgumentError("--design", f"no such file: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            out = {k: data[k] for k in data.files}
+    except ValueError as exc:
+        raise InvalidArgumentError("--design", f"{path}: not a design file ({exc})") from None
+    for key in ("method", "time", "period"):
+        if key not in out:
+            raise InvalidArgumentError("--design", f"{path}: missing {key!r}; not written by pstudio design --save")
+    return out
