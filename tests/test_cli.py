@@ -116,3 +116,60 @@ def test_console_script_no_traceback(tmp_path):
     res = subprocess.run([str(exe), "analyze", "rotor-blade", "--param", "alpha=-1"], capture_output=True, text=True)
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and res.stderr.startswith("error:")
+
+
+def _generalized_plant_file(tmp_path, rng, unstable_hidden=False):
+    N, n = 4, 3
+    arrays = {
+        "A": 0.7 * rng.standard_normal((N, n, n)),
+        "B1": rng.standard_normal((N, n, 2)),
+        "B2": rng.standard_normal((N, n, 1)),
+        "C1": np.concatenate([rng.standard_normal((N, 2, n)), np.zeros((N, 1, n))], axis=1),
+        "D12": np.concatenate([np.zeros((N, 2, 1)), np.ones((N, 1, 1))], axis=1),
+        "C2": rng.standard_normal((N, 1, n)),
+        "D21": np.concatenate([np.zeros((N, 1, 1)), 0.3 * np.ones((N, 1, 1))], axis=2),
+    }
+    if unstable_hidden:  # an unstable mode that neither u nor y can touch
+        arrays["A"][:, 0, :] = 0.0
+        arrays["A"][:, :, 0] = 0.0
+        arrays["A"][:, 0, 0] = 1.5
+        arrays["B2"][:, 0, :] = 0.0
+    path = tmp_path / "gplant.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize("method, extra", [("riccati", []), ("h2-output", []), ("pof", []), ("pof", ["--param", "constant=true"])])
+def test_design_npz_generalized_plant(tmp_path, capsys, rng, method, extra):
+    path = _generalized_plant_file(tmp_path, rng)
+    save = tmp_path / "design.npz"
+    code, out, err = run(capsys, "design", str(path), "--method", method, *extra, "--json", "--save", str(save))
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["method"] == method
+    assert set(doc) >= {"h2_open_loop", "h2_closed_loop", "closed_loop", "certificate", "solver"}
+    assert set(doc["solver"]) >= {"name", "status", "time_s"}
+    assert doc["closed_loop"]["stable"] is True
+    with np.load(save, allow_pickle=False) as data:
+        assert str(data["method"]) == method
+
+
+def test_design_ordering_of_methods(tmp_path, capsys, rng):
+    """Full information <= dynamic output feedback <= static (periodic) <= static constant."""
+    path = _generalized_plant_file(tmp_path, rng)
+    values = {}
+    for method, extra in [("riccati", []), ("h2-output", []), ("pof", []), ("pof-c", ["--param", "constant=true"])]:
+        code, out, _ = run(capsys, "design", str(path), "--method", method.replace("-c", ""), *extra, "--json")
+        values[method] = json.loads(out)["h2_closed_loop"]
+    assert values["riccati"] <= values["h2-output"] * (1 + 1e-9) <= values["pof"] * (1 + 2e-9)
+    assert values["pof"] <= values["pof-c"] * (1 + 1e-8)
+
+
+def test_design_errors(tmp_path, capsys, rng):
+    code, _, err = run(capsys, "design", "rotor-blade", "--method", "pof")
+    assert code == 2 and "measured outputs" in err
+    code, _, err = run(capsys, "design", "rotor-blade", "--method", "bogus")
+    assert code == 2 and err.startswith("error:")
+    path = _generalized_plant_file(tmp_path, rng, unstable_hidden=True)
+    code, _, err = run(capsys, "design", str(path), "--method", "riccati")
+    assert code == 1 and err.startswith("error:") and len(err.strip().splitlines()) == 1

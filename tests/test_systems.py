@@ -128,3 +128,15 @@ def test_mechanical_singular_mass_is_rejected():
     with pytest.raises(InvalidArgumentError) as info:
         MechanicalSystem(np.array([[1.0, 1.0], [1.0, 1.0]]), np.eye(2), np.eye(2), period=1.0)
     assert info.value.argument == "M"
+
+
+def test_mechanical_mass_singular_at_some_time_is_rejected():
+    """M(t) = 1 + cos t vanishes at t = pi (a sample of the check grid)."""
+
+    def M(t):
+        t = np.asarray(t, dtype=float)
+        return (1.0 + np.cos(t))[..., None, None] * np.ones((1, 1))
+
+    with pytest.raises(InvalidArgumentError) as info:
+        MechanicalSystem(M, np.eye(1), np.eye(1), period=2 * np.pi)
+    assert info.value.argument == "M" and "singular" in str(info.value)
