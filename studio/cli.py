@@ -107,6 +107,30 @@ def _cmd_design(args) -> int:
     return 0
 
 
+def _print_identify(r: dict) -> None:
+    print(f"identified order {r['order']} (period {r['period']}), normalized output error {r['fit']:.3e}")
+    fl = r["floquet"]
+    print(f"model spectral radius {fl['spectral_radius']:.8g} -> {'stable' if fl['stable'] else 'UNSTABLE'}")
+    print(f"model written to {r['model']}; singular values plotted in {r['plot']}")
+
+
+def _cmd_identify(args) -> int:
+    from pathlib import Path
+
+    from periodic.identification import identify, load_records, plot_singular_values, save_model
+
+    records = load_records(args.data)
+    result = identify(records.u, records.y, args.period, args.order, decimate=args.decimate, phase=records.phase)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(args.data).stem
+    doc = result.as_dict()
+    doc["model"] = str(save_model(result.system, out / f"{stem}_model.npz"))
+    doc["plot"] = str(plot_singular_values(result, out / f"{stem}_singular_values.png"))
+    _emit(doc, args.json, _print_identify)
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from studio.demo import run_demo
 
@@ -136,6 +160,15 @@ def _build_parser() -> _Parser:
     p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("identify", help="periodic subspace identification from u/y records (.npz)")
+    p.add_argument("data", metavar="DATA.npz", help="records: u, y (samples, channels) or u0, y0, u1, y1, ...")
+    p.add_argument("--period", type=int, required=True, metavar="N", help="samples per period in the data")
+    p.add_argument("--order", type=int, metavar="n", help="model order (default: from the singular-value gap)")
+    p.add_argument("--decimate", type=int, metavar="q", help="keep every q-th sample (anti-alias filtered)")
+    p.add_argument("--out", default=".", metavar="DIR", help="where the model and the plot are written")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("demo", help="run the studio's main job and write a report (Markdown + PNG)")
     p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")

@@ -173,3 +173,29 @@ def test_design_errors(tmp_path, capsys, rng):
     path = _generalized_plant_file(tmp_path, rng, unstable_hidden=True)
     code, _, err = run(capsys, "design", str(path), "--method", "riccati")
     assert code == 1 and err.startswith("error:") and len(err.strip().splitlines()) == 1
+
+
+def test_identify_command(tmp_path, capsys, rng):
+    """Noise-free data of a known periodic system: the identified model has its multipliers."""
+    N, n = 10, 3
+    A = 0.5 * rng.standard_normal((N, n, n))
+    B = rng.standard_normal((N, n, 1))
+    C = rng.standard_normal((N, 2, n))
+    u = rng.standard_normal((N * 60, 1))
+    x, y = np.zeros(n), []
+    for i in range(N * 60):
+        y.append(C[i % N] @ x)
+        x = A[i % N] @ x + B[i % N] @ u[i]
+    data = tmp_path / "rec.npz"
+    np.savez(data, u=u, y=np.array(y))
+    code, out, err = run(capsys, "identify", str(data), "--period", str(N), "--out", str(tmp_path), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["order"] == n and doc["fit"] < 1e-8 and len(doc["singular_values"]) == N
+    mono = np.eye(n)
+    for k in range(N):
+        mono = A[k] @ mono
+    assert_same_spectrum([complex(*m) for m in doc["floquet"]["multipliers"]], np.linalg.eigvals(mono), rtol=1e-7)
+    assert Path(doc["model"]).is_file() and Path(doc["plot"]).is_file()
+    code, _, err = run(capsys, "identify", str(tmp_path / "missing.npz"), "--period", "10")
+    assert code == 2 and err.startswith("error:")
