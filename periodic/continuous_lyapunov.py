@@ -55,6 +55,7 @@ import numpy as np
 from .discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from .errors import InvalidArgumentError
 from .floquet import default_intervals, floquet
+from .h2 import H2Norms
 from .systems import ContinuousPeriodicSystem, PeriodicFunction
 from .transition import transition_factors
 
@@ -180,23 +181,12 @@ def continuous_periodic_lyapunov(
 
 
 @dataclass(frozen=True)
-class ContinuousH2:
+class ContinuousH2(H2Norms):
     """Continuous H2 norm from both gramians, with the integration details."""
 
-    controllability: float
-    observability: float
-    intervals: int
-    steps_per_interval: int
-    error_estimate: float
-
-    @property
-    def value(self) -> float:
-        return self.controllability
-
-    @property
-    def relative_gap(self) -> float:
-        """|controllability - observability| / controllability."""
-        return abs(self.controllability - self.observability) / self.controllability
+    intervals: int = 0
+    steps_per_interval: int = 0
+    error_estimate: float = 0.0
 
 
 def continuous_h2_norm(

@@ -36,14 +36,14 @@ from .errors import InvalidArgumentError
 from .floquet import floquet
 from .systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
-__all__ = ["DiscreteH2", "h2_norm"]
+__all__ = ["H2Norms", "h2_norm"]
 
 _GRAMIANS = ("controllability", "observability", "both")
 
 
 @dataclass(frozen=True)
-class DiscreteH2:
-    """Discrete H2 norm computed from both periodic gramians.
+class H2Norms:
+    """H2 norm computed from both periodic gramians (discrete or continuous).
 
     Attributes
     ----------
@@ -84,7 +84,7 @@ def _observability_h2(system: DiscretePeriodicSystem) -> float:
     return math.sqrt(max(0.0, float(total)))
 
 
-def h2_norm(system, *, gramian: str = "controllability") -> float | DiscreteH2:
+def h2_norm(system, *, gramian: str = "controllability") -> float | H2Norms:
     r"""H2 norm of a periodic system.
 
     Discrete time, sum over one period (module docstring):
@@ -104,12 +104,12 @@ def h2_norm(system, *, gramian: str = "controllability") -> float | DiscreteH2:
         All inputs are treated as disturbances and all outputs as performance outputs
         (for a generalized plant, pass ``system.performance_channel()``).
     gramian : {"controllability", "observability", "both"}
-        Which periodic gramian to use.  ``"both"`` returns a :class:`DiscreteH2` (for a
+        Which periodic gramian to use.  ``"both"`` returns a :class:`H2Norms` (for a
         continuous system, the continuous module's result object) holding both values.
 
     Returns
     -------
-    float or DiscreteH2
+    float or H2Norms
         ``math.inf`` when the system is not asymptotically stable, i.e. when the
         spectral radius of the monodromy is at least :math:`1 - \sqrt\varepsilon/2`
         (there the periodic Lyapunov equation is singular to working precision; the
@@ -143,9 +143,9 @@ def h2_norm(system, *, gramian: str = "controllability") -> float | DiscreteH2:
     if system.n_states:
         log_rho = float(np.max(floquet(system).log_multipliers.real))
         if log_rho >= 0.5 * math.log1p(-RECIPROCAL_TOL):
-            return DiscreteH2(math.inf, math.inf) if gramian == "both" else math.inf
+            return H2Norms(math.inf, math.inf) if gramian == "both" else math.inf
     if gramian == "controllability":
         return _controllability_h2(system)
     if gramian == "observability":
         return _observability_h2(system)
-    return DiscreteH2(_controllability_h2(system), _observability_h2(system))
+    return H2Norms(_controllability_h2(system), _observability_h2(system))

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem, InvalidArgumentError
 from periodic import continuous_lyapunov
-from periodic.h2 import DiscreteH2, h2_norm
+from periodic.h2 import H2Norms, h2_norm
 from periodic.lifting import cyclic_reformulation, lift
 
 
@@ -93,7 +93,7 @@ def test_invariant_under_periodic_change_of_coordinates():
 @pytest.mark.parametrize("seed", [20, 21, 22])
 def test_controllability_and_observability_gramians_agree_to_1e12(seed):
     both = h2_norm(_random_system(seed, N=7, n=5), gramian="both")
-    assert isinstance(both, DiscreteH2)
+    assert isinstance(both, H2Norms)
     assert both.value == both.controllability
     assert both.relative_gap < 1e-12  # 12 digits
 
