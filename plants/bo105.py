@@ -1,0 +1,1216 @@
+r"""Bo105 rotor with actively twisted blades (seeds 000 and 001): a physically grounded stand-in.
+
+Brillante, Morandini and Mantegazza (seed 000, The Aeronautical Journal 120, 2016; seed 001,
+IFASD 2015) used an MBDyn multibody model of the Bo105 isolated rotor whose blades were
+replaced by blades twisted by macro-fibre-composite (MFC) actuators.  We do not have that
+model.  This module builds a blade model from the data the papers give (seed 000 Table 1
+and Sec. 3.1) plus stated, physically motivated assumptions, and provides what the control
+design of seed 000 needs: trim, nonlinear time simulation at 140 steps/rev, per-blade root
+loads and accelerations, hub loads and their harmonics, and the time-periodic linearized
+blade.
+
+Frames and signs
+----------------
+Shaft frame: z up along the shaft, x downstream (the blade at azimuth :math:`\psi = 0` is
+over the tail), y towards the advancing side (:math:`\psi = 90°`); the rotor turns
+counter-clockwise seen from above, blade b (b = 0..3) at :math:`\psi_b = \Omega t + b\pi/2`.
+The shaft is tilted forward by :math:`\alpha_s`; the advance ratio :math:`\mu` is the
+free-stream component in the shaft plane over :math:`\Omega R`.  Controls:
+:math:`\theta_c(\psi) = \theta_0 + \theta_{1c}\cos\psi + \theta_{1s}\sin\psi` at the pitch
+bearing, with the collective :math:`\theta_0` quoted at 0.75R (built-in linear twist
+:math:`\theta_{tw}(r/R - 0.75)`).  Hub loads are those the rotor applies to the hub at the
+shaft axis: :math:`F_Z` (up), :math:`M_X` (about x, positive when the advancing side is
+pushed up), :math:`M_Y` (about y, positive nose up).  The papers do not state their sign
+conventions (their Fig. 3.1 is not in the seed text); these are ours.
+
+Structure (:mod:`plants.bo105_structure`)
+------------------------------------------
+A uniform blade clamped at the pitch bearing :math:`r = e` with modal coordinates
+:math:`q = [q_{F1}, q_{F2}, q_L, q_T]` (two flap modes, one lag mode, one torsion mode;
+tip deflections in m, elastic tip twist in rad); per blade 8 states :math:`[q, \dot q]`.
+The equations of motion (Lagrange, moderate deflections, gravity neglected):
+
+.. math::
+
+    M\ddot q + C\dot q + Kq = Q_\text{aero} + Q_\text{Cor} + Q_\text{pc} + Q_\text{prop}
+    + Q_\text{pitch} + Q_V V,
+
+* :math:`M, K` diagonal modal mass and stiffness (centrifugal stiffening included, the
+  torsion stiffness being the GJ part only), :math:`C = 2\zeta\omega_i M_{ii}` with the
+  rotating vacuum frequencies :math:`\omega_i`;
+* Coriolis flap--lag coupling of the foreshortening :math:`u = -\int_0^x(\beta_p + w')w'`:
+  lag force :math:`-2m\Omega\dot u`, and its work-conjugate in flap,
+
+  .. math::
+
+      Q_L \mathrel{+}= 2\Omega\!\int_0^L\! m\chi\!\int_0^x(\beta_p+w')\dot w'\,d\xi\,dx,\qquad
+      Q_{F_i} \mathrel{-}= 2\Omega\,\dot q_L\!\int_0^L\! m\chi\!\int_0^x(\beta_p+w')\varphi_i'\,d\xi\,dx
+
+  (energy conserving; the small lag-lag quadratic terms are dropped);
+* precone relief :math:`Q_{\text{pc},i} = -\Omega^2\beta_p\int_0^L m(e+x)\varphi_i\,dx`;
+* propeller moment of a thin section, nonlinear in the total pitch,
+  :math:`Q_{\text{prop}} = -\tfrac12\Omega^2\int_0^L I_\theta\,\phi_T\sin 2(\theta_c +
+  \theta_{tw} + \phi_T q_T)\,dx`, and the inertial torque of the pitch input
+  :math:`Q_\text{pitch} = -\ddot\theta_c\int_0^L I_\theta\phi_T\,dx`;
+* active twist: the MFC layers add an active torque :math:`k_V V` to the torsional
+  constitutive law over the actuated span :math:`[r_1, r_2]`
+  (:math:`M_x = GJ\phi' - k_V V`), so :math:`Q_V = k_V(r_2 - r_1)/L`.  :math:`k_V` is
+  chosen so that the quasi-static tip twist of the rotating blade in vacuum at zero pitch,
+  :math:`q_T = Q_V V / (GJ/L + \Omega^2 I_\theta L/3)`, is ``tip_twist_per_kv_deg``
+  (1.5° per 1000 V: the 1--2°/kV order of magnitude of the active-twist blades tested by
+  NASA/Army and DLR, refs. 2, 8 and 9 of seed 000; an assumption, the papers give no value).
+
+Elastic axis, centre of mass and aerodynamic centre are all at the quarter chord (the
+optimized section of seed 000 constrained EA and CG "to avoid aeroelastic
+instabilities"); there is therefore no inertial flap--torsion coupling, and the active
+twist acts on the loads through the angle of attack.  Bending is in the shaft-plane axes
+(no pitch-dependent structural flap--lag coupling).
+
+Aerodynamics (:mod:`plants.bo105_aero`, :mod:`plants.naca23012`)
+----------------------------------------------------------------
+``n_strips`` blade elements from the root cut-out to the tip, cosine spacing (finer at
+root and tip, as in seed 000 Sec. 2.2), midpoint rule.  Section velocities
+
+.. math::
+
+    U_T = \Omega r + \mu\Omega R\sin\psi + \dot v,\qquad
+    U_P = \lambda(r,\psi)\,\Omega R + \dot w + \mu\Omega R\cos\psi\,(\beta_p + w'),
+
+total pitch :math:`\theta = \theta_c + \theta_{tw}(r/R - 0.75) + \phi`, pitch rate
+:math:`\dot\theta_c + \dot\phi`.  ``aero="design"``: quasi-steady loads, Drees inflow with
+:math:`\lambda_0` from momentum theory at the *target* thrust; ``aero="validation"``:
+Pitt--Peters dynamic inflow (3 states, shared by the four blades) and Jones' indicial lift
+deficiency (2 states per strip); ``aero="vacuum"``: no air (frequencies, authority).
+Reverse flow is handled by the full-circle airfoil table and by the :math:`U_T/U` factor of
+the rate terms.
+
+Outputs, per blade: root vertical shear :math:`F_z` and flap moment :math:`M_\beta` at the
+pitch bearing by force summation, and five vertical accelerations at
+:math:`x_j = jL/5` (j = 1..5, the last at the tip):
+
+.. math::
+
+    F_z = \int F_z'\,dr - \int_0^L m\ddot w\,dx,\qquad
+    M_\beta = \int F_z'(r-e)\,dr - \int_0^L m\ddot w\,x\,dx - \Omega^2\!\int_0^L m(e+x)(\beta_p x + w)\,dx,
+    \qquad a_j = \ddot w(x_j)
+
+(for rotation about the vertical axis the absolute vertical acceleration is :math:`\ddot w`).
+The output vector is ``[F_z (N), a_1..a_5 (m/s^2), M_beta (N m)]`` (``OUTPUTS``).
+
+Time integration
+----------------
+Classical fourth-order Runge--Kutta, ``steps_per_rev`` = 140 samples per revolution
+(seed 000, Sec. 3.1), ``substeps`` RK4 steps per sample (default 1), the voltage held over
+each sample (zero-order hold), outputs sampled at the start of each sample.  Nothing in the
+model is stiff at this step: the fastest modes are the torsion (3.89/rev:
+:math:`\omega\Delta t = 0.17`) and, in validation, the indicial states
+(:math:`b_2\,2U\Delta t/c \le 0.55`), all well inside the RK4 stability region (2.8); an
+explicit scheme keeps the right-hand side a vectorized NumPy function of (batch, blade,
+strip) arrays, so the trim and linearization finite differences are batched too.  Four
+substeps instead of one change the 4/rev hub loads by less than 1e-4 (relative); 100
+revolutions of the four-blade rotor take about 10 s (design) and 18 s (validation) on a
+loaded two-core machine.
+
+Trim
+----
+Newton's method on the periodic orbit and the controls *together* (shooting): the unknowns
+are the blade state at :math:`\psi = 0` and :math:`(\theta_0, \theta_{1c}, \theta_{1s})`, the
+equations are periodicity after one revolution and the three mean hub loads equal to the
+targets (seed 000 Sec. 3.1: :math:`T_Z` = 20 010 N, :math:`M_X` = 746 N m,
+:math:`M_Y` = -85 N m at :math:`\mu` = 0.23); the Jacobian (monodromy and control
+sensitivities) is a batched forward difference.  In the design model the blades are
+independent, so one blade is shot over one revolution and the others are the same orbit
+shifted by a quarter revolution.  In the validation model the blades interact through the
+inflow; the orbit with the rotor's four-fold symmetry is found by shooting over a quarter
+revolution with the blades relabelled (blade b ends where blade b+1 started).
+
+Modelling choices (numbers and their sources)
+---------------------------------------------
+======================================  ==========================  ==================================================
+quantity                                value                       source
+======================================  ==========================  ==================================================
+R, c, e (pitch bearing)                 4.9 m, 0.3025 m, 0.23 m     seed 000 Table 1 (piezoelectric blade)
+precone, linear twist                   2.5°, -8°                   Table 1
+:math:`\Omega`, shaft tilt              44.4 rad/s, 3° forward      Table 1, Sec. 3.1 (Fig. 3.1)
+blades, section                         4, NACA 23012               Sec. 2.1; table in :mod:`plants.naca23012`
+:math:`\nu_\beta, \nu_\xi, \nu_\theta`  1.1, 0.73, 3.89 /rev        Table 1 (rotating); EI, EI_lag, GJ solved
+trim targets                            20 010 N, 746 N m, -85 N m  Sec. 3.1, at :math:`\mu` = 0.23
+steps per revolution                    140                         Sec. 3.1
+air density, speed of sound             1.225 kg/m³, 340.3 m/s      ISA sea level (assumed)
+Lock number                             5.0                         assumed (Bo105-like); uniform mass
+                                                                    :math:`m = \rho a_0 c R^4/(\gamma\int_e^R r^2 dr)`
+torsional inertia :math:`I_\theta`      :math:`m (0.25 c)^2`        gyration radius 0.25 c (assumed)
+structural damping                      1 % of critical, all modes  assumed
+root cut-out                            0.2 R                       assumed (aerodynamic span 0.2R..R)
+actuated span                           0.25 R .. 0.95 R            assumed, typical of active-twist blades
+twist authority                         1.5° per 1000 V             chosen inside the reported 1--2°/kV
+strips                                  20, cosine spaced           Sec. 2.2 (finer at root and tip)
+pitch-flap coupling :math:`\delta_3`    0                           assumed
+gravity                                 neglected                   1 g against ~4800 g centrifugal
+======================================  ==========================  ==================================================
+
+Derived figures of the default rotor (computed here, not published): m = 6.49 kg/m
+(30.3 kg blade), :math:`I_\theta` = 0.0371 kg m, EI = 2.07e4 N m², :math:`EI_\zeta` =
+1.47e5 N m², GJ = 7.52e3 N m², :math:`k_V` = 0.0615 N m/V, second flap frequency 2.91/rev.
+Design trim at :math:`\mu` = 0.23: :math:`(\theta_0, \theta_{1c}, \theta_{1s})` =
+(5.53°, 0.74°, -2.34°), mean inflow :math:`\bar\lambda` = 0.0220 (:math:`\lambda_0` = 0.0099,
+:math:`k_x` = 1.08), coning 1.9°, mean elastic tip twist -1.8° (section moment and
+propeller moment); 4/rev hub loads 15.7 N, 106 N m, 106 N m.  Validation trim:
+(5.51°, 0.78°, -2.11°); 4/rev hub loads 6.6 N, 78 N m, 77 N m.
+
+Known limits: the validation model changes the harmonic content of the loads but, without
+a wake (no blade--vortex interaction), it does not reproduce the tenfold increase seen
+with the free-wake code of seed 000 (Sec. 4.2); the indicial and dynamic-inflow lags
+rather attenuate the 4/rev loads.  Single torsion and lag modes; uniform blade; no
+dynamic stall.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from periodic import ConvergenceError, DiscretePeriodicSystem, InvalidArgumentError
+
+from .bo105_aero import (
+    JONES,
+    PITT_PETERS_MASS,
+    drees_gradients,
+    indicial_rates,
+    momentum_inflow,
+    pitt_peters_gain_inverse,
+    prandtl_tip_loss,
+    section_angles,
+    section_loads,
+)
+from .bo105_structure import bending_modes, torsion_mode
+from .naca23012 import LIFT_SLOPE, naca23012_table
+
+__all__ = [
+    "Bo105Rotor",
+    "OperatingPoint",
+    "OUTPUTS",
+    "PUBLISHED",
+    "TrimResult",
+    "SimulationResult",
+    "ModalFrequencies",
+    "rotating_frequencies",
+    "quasi_static_tip_twist",
+    "actuator_torque_per_volt",
+    "trim",
+    "simulate",
+    "hub_loads",
+    "harmonics",
+    "linearized_blade",
+    "system",
+]
+
+#: Per-blade outputs, in this order.
+OUTPUTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5", "M_beta")
+#: The numbers of seed 000 this model is built to reproduce.
+PUBLISHED = {
+    "nu_flap": 1.1,
+    "nu_lag": 0.73,
+    "nu_torsion": 3.89,
+    "mu": 0.23,
+    "thrust": 20010.0,
+    "roll_moment": 746.0,
+    "pitch_moment": -85.0,
+    "steps_per_rev": 140,
+}
+_AERO = ("design", "validation", "vacuum")
+_N_STATES = 8
+_N_PROP = 12  # Gauss points of the propeller-moment integral
+
+
+@dataclass(frozen=True)
+class Bo105Rotor:
+    """Parameters of the Bo105 active-twist rotor (defaults: seed 000 Table 1 + module docstring).
+
+    Lengths in m, angles in degrees, rotor speed in rad/s, frequencies per rev.
+    """
+
+    radius: float = 4.9
+    chord: float = 0.3025
+    root_offset: float = 0.23
+    precone_deg: float = 2.5
+    twist_deg: float = -8.0
+    omega: float = 44.4
+    shaft_tilt_deg: float = 3.0
+    n_blades: int = 4
+    nu_flap: float = 1.1
+    nu_lag: float = 0.73
+    nu_torsion: float = 3.89
+    lock_number: float = 5.0
+    air_density: float = 1.225
+    speed_of_sound: float = 340.3
+    root_cutout: float = 0.2
+    torsion_gyration: float = 0.25
+    damping_ratio: float = 0.01
+    actuator_span: tuple[float, float] = (0.25, 0.95)
+    tip_twist_per_kv_deg: float = 1.5
+    n_strips: int = 20
+
+    def __post_init__(self):
+        positive = ("radius", "chord", "omega", "nu_flap", "nu_lag", "lock_number", "air_density", "speed_of_sound")
+        for name in positive:
+            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
+                raise InvalidArgumentError(name, f"must be positive and finite, got {getattr(self, name)!r}")
+        if not 0 <= self.root_offset < self.radius * self.root_cutout:
+            raise InvalidArgumentError("root_offset", "must lie between 0 and the root cut-out")
+        if self.nu_torsion <= 1.0:
+            raise InvalidArgumentError("nu_torsion", "must exceed 1/rev (propeller moment alone gives 1/rev)")
+        lo, hi = self.actuator_span
+        if not self.root_offset / self.radius <= lo < hi <= 1.0:
+            raise InvalidArgumentError("actuator_span", f"must satisfy e/R <= r1 < r2 <= 1, got {self.actuator_span}")
+        if int(self.n_strips) != self.n_strips or self.n_strips < 4:
+            raise InvalidArgumentError("n_strips", "must be an integer >= 4")
+        if int(self.n_blades) != self.n_blades or self.n_blades < 2:
+            raise InvalidArgumentError("n_blades", "must be an integer >= 2")
+
+    @property
+    def solidity(self) -> float:
+        r"""Rotor solidity :math:`N_b c/(\pi R)`."""
+        return self.n_blades * self.chord / (np.pi * self.radius)
+
+
+@dataclass(frozen=True, eq=False)
+class _Model:
+    """Constants of the equations of motion derived from a :class:`Bo105Rotor` (SI units)."""
+
+    rotor: Bo105Rotor
+    mass: float
+    inertia: float
+    length: float
+    flap_stiffness: float
+    lag_stiffness: float
+    torsion_stiffness: float
+    volt_gain: float  # generalized torsion force per volt, N m/V
+    r: np.ndarray  # strip radii
+    dr: np.ndarray
+    x: np.ndarray
+    flap: np.ndarray  # (S, 2) flap shapes at strips
+    flap_slope: np.ndarray  # (S, 2)
+    lag: np.ndarray  # (S,)
+    torsion: np.ndarray  # (S,)
+    twist: np.ndarray  # (S,) built-in twist at strips, rad
+    sensors: np.ndarray  # (2, 5) flap shapes at the accelerometers
+    modal_mass: np.ndarray  # (4,)
+    modal_stiffness: np.ndarray  # (4,)
+    modal_damping: np.ndarray  # (4,)
+    gyro: np.ndarray  # (2,) int m chi phi_i
+    coriolis: np.ndarray  # (2, 2) int m chi S_ij
+    precone_force: np.ndarray  # (2,)
+    prop_weight: np.ndarray  # (G,) I_theta w_g phi_T(x_g)
+    prop_shape: np.ndarray  # (G,)
+    prop_twist: np.ndarray  # (G,)
+    pitch_inertia: float  # int I_theta phi_T
+    shear_mass: np.ndarray  # (2,) int m phi_i
+    moment_mass: np.ndarray  # (2,) int m x phi_i
+    moment_cf: np.ndarray  # (2,) Omega^2 int m (e + x) phi_i
+    moment_cf0: float  # Omega^2 beta_p int m (e + x) x
+
+
+def _gauss(n: int, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    g, w = np.polynomial.legendre.leggauss(n)
+    return a + 0.5 * (b - a) * (g + 1.0), 0.5 * (b - a) * w
+
+
+@lru_cache(maxsize=16)
+def _model(rotor: Bo105Rotor) -> _Model:
+    """Mass from the Lock number, tuned modes, strips and the modal integrals (module docstring)."""
+    R, e, c, Om = rotor.radius, rotor.root_offset, rotor.chord, rotor.omega
+    L = R - e
+    beta_p = np.deg2rad(rotor.precone_deg)
+    mass = rotor.air_density * LIFT_SLOPE * c * R**4 / (rotor.lock_number * (R**3 - e**3) / 3.0)
+    inertia = mass * (rotor.torsion_gyration * c) ** 2
+    flap = bending_modes(mass, Om, e, L, rotor.nu_flap, lag=False, modes=2)
+    lag = bending_modes(mass, Om, e, L, rotor.nu_lag, lag=True, modes=1)
+    tors = torsion_mode(inertia, Om, L, rotor.nu_torsion)
+
+    n = int(rotor.n_strips)
+    edges = R * rotor.root_cutout + (R - R * rotor.root_cutout) * 0.5 * (1.0 - np.cos(np.pi * np.arange(n + 1) / n))
+    r = 0.5 * (edges[1:] + edges[:-1])
+    dr = np.diff(edges)
+    x = r - e
+
+    xg, wg = _gauss(48, 0.0, L)
+    phig = flap.shape(xg)
+    chig = lag.shape(xg)[:, 0]
+    # S_ij(x) = int_0^x phi_i' phi_j' : integrate with a nested Gauss rule on [0, x_g].
+    S = np.zeros((xg.size, 2, 2))
+    for k, xk in enumerate(xg):
+        xs, ws = _gauss(24, 0.0, xk)
+        d = flap.shape(xs, 1)
+        S[k] = (d.T * ws) @ d
+    coriolis = np.einsum("g,g,gij->ij", wg * mass, chig, S)
+    gyro = (wg * mass * chig) @ phig
+    modal_mass = np.array(
+        [
+            *(mass * (wg[:, None] * phig**2).sum(axis=0)),
+            mass * wg @ chig**2,
+            inertia * L / 3.0,
+        ]
+    )
+    omegas = Om * np.array([*flap.frequencies, lag.frequencies[0], rotor.nu_torsion])
+    modal_stiffness = np.array(
+        [
+            omegas[0] ** 2 * modal_mass[0],
+            omegas[1] ** 2 * modal_mass[1],
+            omegas[2] ** 2 * modal_mass[2],
+            tors.stiffness / L,
+        ]
+    )
+    modal_damping = 2.0 * rotor.damping_ratio * omegas * modal_mass
+    precone_force = -(Om**2) * beta_p * (wg * mass * (e + xg)) @ phig
+
+    xp, wp = _gauss(_N_PROP, 0.0, L)
+    prop_shape = tors.shape(xp)
+    prop_twist = np.deg2rad(rotor.twist_deg) * ((e + xp) / R - 0.75)
+
+    # Q_V such that the quasi-static tip twist q_T = Q_V V / (GJ/L + Omega^2 I L/3) is the
+    # stated authority; the MFC torque is then k_V = Q_V L / (r2 - r1).
+    torsion_static = tors.stiffness / L + Om**2 * inertia * L / 3.0
+    volt_gain = np.deg2rad(rotor.tip_twist_per_kv_deg) / 1000.0 * torsion_static
+
+    x_sensor = L * np.arange(1, 6) / 5.0
+    return _Model(
+        rotor=rotor,
+        mass=float(mass),
+        inertia=float(inertia),
+        length=L,
+        flap_stiffness=flap.stiffness,
+        lag_stiffness=lag.stiffness,
+        torsion_stiffness=tors.stiffness,
+        volt_gain=float(volt_gain),
+        r=r,
+        dr=dr,
+        x=x,
+        flap=flap.shape(x),
+        flap_slope=flap.shape(x, 1),
+        lag=lag.shape(x)[:, 0],
+        torsion=tors.shape(x),
+        twist=np.deg2rad(rotor.twist_deg) * (r / R - 0.75),
+        sensors=flap.shape(x_sensor).T.copy(),
+        modal_mass=modal_mass,
+        modal_stiffness=modal_stiffness,
+        modal_damping=modal_damping,
+        gyro=gyro,
+        coriolis=coriolis,
+        precone_force=precone_force,
+        prop_weight=inertia * wp * prop_shape,
+        prop_shape=prop_shape,
+        prop_twist=prop_twist,
+        pitch_inertia=inertia * L / 2.0,
+        shear_mass=(wg * mass) @ phig,
+        moment_mass=(wg * mass * xg) @ phig,
+        moment_cf=Om**2 * (wg * mass * (e + xg)) @ phig,
+        moment_cf0=float(Om**2 * beta_p * (wg * mass * (e + xg)) @ xg),
+    )
+
+
+def actuator_torque_per_volt(rotor: Bo105Rotor) -> float:
+    r"""The active torque :math:`k_V` of the MFC layers, N m per volt (module docstring)."""
+    m = _model(rotor)
+    r1, r2 = (s * rotor.radius for s in rotor.actuator_span)
+    return m.volt_gain * m.length / (r2 - r1)
+
+
+@dataclass(frozen=True, eq=False)
+class OperatingPoint:
+    r"""Flight condition and the time-invariant inflow data of the design model.
+
+    Attributes
+    ----------
+    mu : float
+        Advance ratio (shaft plane).
+    thrust : float
+        Thrust used for the momentum inflow, N (the trim target).
+    inflow : float
+        Mean inflow ratio :math:`\bar\lambda = \mu\tan\alpha_s + \lambda_0`.
+    induced : float
+        Mean induced inflow :math:`\lambda_0` (momentum theory).
+    drees : tuple of float
+        Drees gradients :math:`(k_x, k_y)`.
+    tip_loss : ndarray, shape (n_strips,)
+        Prandtl factor F at the strips.
+    """
+
+    mu: float
+    thrust: float
+    inflow: float
+    induced: float
+    drees: tuple[float, float]
+    tip_loss: np.ndarray
+
+
+def _operating_point(rotor: Bo105Rotor, mu: float, thrust: float) -> OperatingPoint:
+    m = _model(rotor)
+    R, Om = rotor.radius, rotor.omega
+    ct = thrust / (rotor.air_density * np.pi * R**2 * (Om * R) ** 2)
+    lam, lam_i = momentum_inflow(ct, mu, np.deg2rad(rotor.shaft_tilt_deg))
+    F = prandtl_tip_loss(m.r / R, lam, rotor.n_blades)
+    return OperatingPoint(float(mu), float(thrust), lam, lam_i, drees_gradients(mu, lam), F)
+
+
+class _Dynamics:
+    r"""Right-hand side :math:`\dot x = f(t, x, V, \theta)` of ``blades`` blades (module docstring).
+
+    State layout (last axis): blade b's ``[q, q']`` at ``8b:8b+8``; with
+    ``aero="validation"`` then the Pitt--Peters states ``[lambda_0, lambda_c, lambda_s]``
+    and the Jones states, shape (blades, n_strips, 2).  Leading axes are batch axes; ``t``
+    broadcasts against them, ``volt`` against (..., blades), ``controls`` is (..., 3).
+    """
+
+    def __init__(self, model: _Model, op: OperatingPoint | None, aero: str, blades: int):
+        if aero not in _AERO:
+            raise InvalidArgumentError("aero", f"must be one of {_AERO}, got {aero!r}")
+        rotor = model.rotor
+        if aero == "validation" and blades != rotor.n_blades:
+            raise InvalidArgumentError("aero", "the validation model couples all blades through the inflow")
+        self.m, self.op, self.aero, self.B = model, op, aero, blades
+        S = self.S = model.r.size
+        self.n = _N_STATES * blades + ((3 + 2 * S * blades) if aero == "validation" else 0)
+        self.offsets = 2.0 * np.pi * np.arange(blades) / rotor.n_blades
+        R, Om = rotor.radius, rotor.omega
+        self.Om, self.OmR = Om, Om * R
+        self.beta_p = np.deg2rad(rotor.precone_deg)
+        if aero == "vacuum":
+            return
+        if op is None:
+            raise InvalidArgumentError("op", f"an operating point is needed with aero={aero!r}")
+        self.table = naca23012_table()
+        self.muOmR = op.mu * Om * R
+        self.climb = op.mu * np.tan(np.deg2rad(rotor.shaft_tilt_deg))
+        self.rbar = model.r / R
+        kx, ky = op.drees
+        self.lam_cos, self.lam_sin = op.induced * kx * self.rbar, op.induced * ky * self.rbar
+        self.Omr = Om * model.r
+        # Strip kinematics from the blade state in one product: rows of (8, 5 S) give
+        # [w', w_dot, v_dot, phi, phi_dot] at the strips.
+        kin = np.zeros((_N_STATES, 5, S))
+        kin[0:2, 0] = model.flap_slope.T
+        kin[4:6, 1] = model.flap.T
+        kin[6, 2] = model.lag
+        kin[3, 3] = model.torsion
+        kin[7, 4] = model.torsion
+        self.kin = kin.reshape(_N_STATES, 5 * S)
+        # Strip loads to [Q_F1, Q_F2, root shear, root moment] in one product.
+        self.W_fz = np.column_stack((model.flap * model.dr[:, None], model.dr, model.x * model.dr))
+        self.W_lead = model.lag * model.dr
+        self.W_mom = model.torsion * model.dr
+        norm = rotor.air_density * np.pi * R**2 * (Om * R) ** 2
+        self.inflow_weights = np.column_stack((model.dr, model.r * model.dr / R)) / norm
+        self.section = dict(
+            chord=rotor.chord,
+            density=rotor.air_density,
+            sound=rotor.speed_of_sound,
+            tip_loss=op.tip_loss,
+            noncirculatory=aero == "validation",
+        )
+
+    def __call__(self, t, x: np.ndarray, volt, controls) -> tuple[np.ndarray, np.ndarray]:
+        """Return (dx/dt, outputs); outputs have shape (..., blades, 7) (``OUTPUTS``)."""
+        m, B, Om = self.m, self.B, self.Om
+        lead = x.shape[:-1]
+        s = x[..., : _N_STATES * B].reshape(lead + (B, _N_STATES))
+        q, qd = s[..., :4], s[..., 4:]
+        qF, qdF = q[..., :2], qd[..., :2]
+        psi = Om * np.asarray(t, dtype=float)[..., None] + self.offsets
+        cp, sp = np.cos(psi), np.sin(psi)
+        th1c, th1s = controls[..., 1:2], controls[..., 2:3]
+        cyclic = th1c * cp + th1s * sp
+        thc = controls[..., 0:1] + cyclic
+
+        Q = -(m.modal_stiffness * q + m.modal_damping * qd)
+        cq = qF @ m.coriolis
+        Q[..., :2] += m.precone_force - 2.0 * Om * qd[..., 2:3] * (self.beta_p * m.gyro + cq)
+        Q[..., 2] += 2.0 * Om * (self.beta_p * (qdF @ m.gyro) + (cq * qdF).sum(axis=-1))
+        prop = np.sin(2.0 * (thc[..., None] + m.prop_twist + q[..., 3:4] * m.prop_shape)) @ m.prop_weight
+        Q[..., 3] += Om**2 * (m.pitch_inertia * cyclic - 0.5 * prop) + m.volt_gain * volt
+
+        dx = np.empty(lead + (self.n,))
+        y = np.empty(lead + (B, len(OUTPUTS)))
+        if self.aero != "vacuum":
+            kin = (s @ self.kin).reshape(lead + (B, 5, self.S))
+            fz, f_lead, moment = self._strips(x, dx, lead, kin, cp, sp, thc, Om * (th1s * cp - th1c * sp))
+            aero = fz @ self.W_fz
+            Q[..., :2] += aero[..., :2]
+            Q[..., 2] += f_lead @ self.W_lead
+            Q[..., 3] += moment @ self.W_mom
+            y[..., 0], y[..., 6] = aero[..., 2], aero[..., 3]
+        else:
+            y[..., 0] = y[..., 6] = 0.0
+        qdd = Q / m.modal_mass
+        ds = dx[..., : _N_STATES * B].reshape(lead + (B, _N_STATES))
+        ds[..., :4] = qd
+        ds[..., 4:] = qdd
+        qddF = qdd[..., :2]
+        y[..., 0] -= qddF @ m.shear_mass
+        y[..., 1:6] = qddF @ m.sensors
+        y[..., 6] -= qddF @ m.moment_mass + m.moment_cf0 + qF @ m.moment_cf
+        return dx, y
+
+    def design_inflow(self, cp, sp) -> np.ndarray:
+        r"""Drees inflow ratio :math:`\mu\tan\alpha_s + \lambda_i(r, \psi)` at the strips, (..., B, S)."""
+        return self.climb + self.op.induced + self.lam_cos * cp[..., None] + self.lam_sin * sp[..., None]
+
+    def kinematics(self, kin, cp, sp, thc, thc_dot, inflow):
+        """Section speed, inflow angle, quasi-steady angle and rate term at the strips (..., B, S).
+
+        ``kin`` holds [w', w_dot, v_dot, phi, phi_dot] at the strips, shape (..., B, 5, S).
+        """
+        ut = self.Omr + self.muOmR * sp[..., None] + kin[..., 2, :]
+        up = self.OmR * inflow + kin[..., 1, :] + self.muOmR * cp[..., None] * (self.beta_p + kin[..., 0, :])
+        theta = thc[..., None] + self.m.twist + kin[..., 3, :]
+        theta_dot = thc_dot[..., None] + kin[..., 4, :]
+        return section_angles(ut, up, theta, theta_dot, self.m.rotor.chord)
+
+    def _strips(self, x, dx, lead, kin, cp, sp, thc, thc_dot):
+        """Strip loads (..., blades, strips); for validation also writes the aerodynamic state rates into dx."""
+        B, S = self.B, self.S
+        if self.aero != "validation":
+            angles = self.kinematics(kin, cp, sp, thc, thc_dot, self.design_inflow(cp, sp))
+            return section_loads(self.table, *angles, **self.section)
+        nb = _N_STATES * B
+        lam = x[..., nb : nb + 3]
+        l0 = lam[..., 0]
+        harmonic = lam[..., 1][..., None, None] * cp[..., None] + lam[..., 2][..., None, None] * sp[..., None]
+        inflow = self.climb + l0[..., None, None] + self.rbar * harmonic
+        u, cos_phi, sin_phi, alpha, rate = self.kinematics(kin, cp, sp, thc, thc_dot, inflow)
+        jones = x[..., nb + 3 :].reshape(lead + (B, S, 2))
+        jones_rate, alpha = indicial_rates(jones, u, alpha, self.m.rotor.chord)
+        fz, f_lead, moment = section_loads(self.table, u, cos_phi, sin_phi, alpha, rate, **self.section)
+        w = fz @ self.inflow_weights  # (..., B, 2)
+        loads = np.stack((w[..., 0].sum(-1), (w[..., 1] * cp).sum(-1), (w[..., 1] * sp).sum(-1)), axis=-1)
+        gain_inv = pitt_peters_gain_inverse(self.op.mu, self.climb + l0, l0)
+        dx[..., nb : nb + 3] = self.Om * (loads - (gain_inv @ lam[..., None])[..., 0]) / PITT_PETERS_MASS
+        dx[..., nb + 3 :] = jones_rate.reshape(lead + (-1,))
+        return fz, f_lead, moment
+
+
+def _sample(dyn: _Dynamics, t, x, volt, controls, dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """One output sample: ``substeps`` RK4 steps with the voltage held; outputs at t."""
+    h = dt / substeps
+    y = None
+    for j in range(substeps):
+        tj = t + j * h
+        k1, yj = dyn(tj, x, volt, controls)
+        if y is None:
+            y = yj
+        k2, _ = dyn(tj + 0.5 * h, x + (0.5 * h) * k1, volt, controls)
+        k3, _ = dyn(tj + 0.5 * h, x + (0.5 * h) * k2, volt, controls)
+        k4, _ = dyn(tj + h, x + h * k3, volt, controls)
+        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return x, y
+
+
+def _march(dyn: _Dynamics, x0, volts, controls, dt: float, substeps: int, keep_states: bool = False) -> tuple:
+    """Integrate ``len(volts)`` samples from t = 0; returns (final x, outputs[, states])."""
+    n = len(volts)
+    x = x0
+    ys, xs = [], []
+    for k in range(n):
+        if keep_states:
+            xs.append(x)
+        x, y = _sample(dyn, k * dt, x, volts[k], controls, dt, substeps)
+        ys.append(y)
+    if keep_states:
+        return x, np.stack(ys), np.stack(xs)
+    return x, np.stack(ys)
+
+
+def _newton(
+    residual, z0: np.ndarray, steps: np.ndarray, tol: float, max_iter: int, what: str
+) -> tuple[np.ndarray, float, int]:
+    """Newton's method with a batched forward-difference Jacobian.
+
+    ``residual(Z)`` maps a batch of unknowns (nb, nz) to residuals (nb, nz).
+    Returns (z, max |residual|, iterations).
+    """
+    z = np.array(z0, dtype=float)
+    for it in range(max_iter + 1):
+        Z = np.vstack((z, z + np.diag(steps)))
+        r = residual(Z)
+        err = float(np.max(np.abs(r[0])))
+        if err < tol:
+            return z, err, it
+        if it == max_iter:
+            break
+        J = ((r[1:] - r[0]) / steps[:, None]).T
+        z = z - np.linalg.solve(J, r[0])
+    raise ConvergenceError(f"{what}: Newton did not converge in {max_iter} iterations (residual {err:.3g})")
+
+
+def _mean_hub(y: np.ndarray, psi: np.ndarray, rotor: Bo105Rotor, blades_in_y: int) -> np.ndarray:
+    """Mean (F_Z, M_X, M_Y) over samples from outputs y (n, ..., blades, 7) at blade azimuths psi."""
+    fz = y[..., 0]
+    mh = y[..., 6] + rotor.root_offset * fz
+    scale = rotor.n_blades / blades_in_y
+    out = np.stack((fz.sum(-1), (mh * np.sin(psi)).sum(-1), -(mh * np.cos(psi)).sum(-1)), axis=-1)
+    return scale * out.mean(axis=0)
+
+
+def _state_scales(dyn: _Dynamics) -> np.ndarray:
+    """Typical magnitudes of the state components (for residual scaling and FD steps)."""
+    blade = np.array([0.1, 0.01, 0.01, 0.01])  # flap 1, flap 2, lag (m), torsion (rad)
+    blade = np.r_[blade, dyn.Om * blade]
+    parts = [np.tile(blade, dyn.B)]
+    if dyn.aero == "validation":
+        parts += [np.full(3, 0.01), np.ones(2 * dyn.S * dyn.B)]
+    return np.concatenate(parts)
+
+
+_LOAD_SCALE = np.array([1.0e4, 1.0e3, 1.0e3])  # N, N m, N m
+_CONTROL_STEP = 1e-7  # rad
+_TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class TrimResult:
+    r"""A trimmed periodic steady state of the rotor.
+
+    Attributes
+    ----------
+    rotor : Bo105Rotor
+    aero : str
+        ``"design"`` or ``"validation"``.
+    operating_point : OperatingPoint
+    targets : ndarray, shape (3,)
+        Required mean (F_Z, M_X, M_Y), N and N m.
+    controls : ndarray, shape (3,)
+        :math:`(\theta_0, \theta_{1c}, \theta_{1s})`, rad (:math:`\theta_0` at 0.75 R).
+    hub_mean : ndarray, shape (3,)
+        Achieved mean hub loads.
+    residual : float
+        Largest scaled Newton residual: periodicity in units of 0.1 m, 0.01 m, 0.01 m,
+        0.01 rad (and :math:`\Omega` times these for the rates; 0.01 for the inflow
+        states, 1 m/s for the Jones states), mean loads in units of 10 kN and 1 kN m.
+    iterations : int
+    steps_per_rev, substeps : int
+    initial_state : ndarray
+        State of the whole rotor at :math:`\psi = 0` (layout of :class:`_Dynamics`).
+    blade_states : ndarray, shape (steps_per_rev, 8)
+        Periodic orbit of blade 0 at the samples.
+    blade_outputs : ndarray, shape (steps_per_rev, 7)
+        Its outputs (``OUTPUTS``).
+    hub : ndarray, shape (steps_per_rev, 3)
+        Hub loads (F_Z, M_X, M_Y) of the four-blade rotor over one revolution.
+    """
+
+    rotor: Bo105Rotor
+    aero: str
+    operating_point: OperatingPoint
+    targets: np.ndarray
+    controls: np.ndarray
+    hub_mean: np.ndarray
+    residual: float
+    iterations: int
+    steps_per_rev: int
+    substeps: int
+    initial_state: np.ndarray
+    blade_states: np.ndarray
+    blade_outputs: np.ndarray
+    hub: np.ndarray
+
+    @property
+    def mu(self) -> float:
+        return self.operating_point.mu
+
+    @property
+    def controls_deg(self) -> np.ndarray:
+        """Controls in degrees."""
+        return np.rad2deg(self.controls)
+
+    @property
+    def relative_errors(self) -> np.ndarray:
+        """|achieved - target| / |target| for (F_Z, M_X, M_Y)."""
+        return np.abs(self.hub_mean - self.targets) / np.abs(self.targets)
+
+
+def _check_steps(rotor: Bo105Rotor, steps_per_rev, substeps) -> tuple[int, int]:
+    for name, value in (("steps_per_rev", steps_per_rev), ("substeps", substeps)):
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise InvalidArgumentError(name, f"must be a positive integer, got {value!r}")
+    if int(steps_per_rev) % rotor.n_blades:
+        raise InvalidArgumentError("steps_per_rev", f"must be a multiple of the number of blades ({rotor.n_blades})")
+    return int(steps_per_rev), int(substeps)
+
+
+def _initial_controls(rotor: Bo105Rotor, op: OperatingPoint) -> np.ndarray:
+    r"""Starting collective from uniform inflow (cyclic zero).
+
+    :math:`C_T/\sigma = \tfrac a2[\theta_{75}(\tfrac13+\tfrac{\mu^2}2) - \tfrac\lambda2]`.
+    """
+    R, Om = rotor.radius, rotor.omega
+    ct = op.thrust / (rotor.air_density * np.pi * R**2 * (Om * R) ** 2)
+    theta = (2.0 * ct / (rotor.solidity * LIFT_SLOPE) + 0.5 * op.inflow) / (1.0 / 3.0 + 0.5 * op.mu**2)
+    return np.array([theta, 0.0, 0.0])
+
+
+def _design_orbit(
+    rotor: Bo105Rotor,
+    op: OperatingPoint,
+    controls: np.ndarray,
+    steps: int,
+    substeps: int,
+    guess: np.ndarray,
+    targets: np.ndarray | None,
+) -> tuple[np.ndarray, float, int, np.ndarray, np.ndarray]:
+    """Shoot the single-blade design orbit; with ``targets`` the controls are unknowns too.
+
+    Returns (controls, residual, iterations, states (steps, 8), outputs (steps, 7)).
+    """
+    dyn = _Dynamics(_model(rotor), op, "design", 1)
+    dt = 2.0 * np.pi / (rotor.omega * steps)
+    scales = _state_scales(dyn)
+    psi = 2.0 * np.pi * np.arange(steps)[:, None, None] / steps
+    zeros = np.zeros((steps, 1, 1))
+
+    def residual(Z):
+        x0 = Z[:, :_N_STATES]
+        ctrl = Z[:, _N_STATES:] if targets is not None else controls
+        xf, y = _march(dyn, x0, zeros, ctrl, dt, substeps)
+        r = (xf - x0) / scales
+        if targets is None:
+            return r
+        return np.hstack((r, (_mean_hub(y, psi, rotor, 1) - targets) / _LOAD_SCALE))
+
+    if targets is None:
+        z0, fd = guess, 1e-7 * scales
+    else:
+        z0, fd = np.r_[guess, controls], np.r_[1e-7 * scales, np.full(3, _CONTROL_STEP)]
+    z, err, it = _newton(residual, z0, fd, _TOL, 25, "design trim" if targets is not None else "periodic orbit")
+    ctrl = z[_N_STATES:] if targets is not None else np.asarray(controls, dtype=float)
+    _, y, xs = _march(dyn, z[None, :_N_STATES], zeros, ctrl[None], dt, substeps, keep_states=True)
+    return ctrl, err, it, xs[:, 0], y[:, 0, 0]
+
+
+def _rotor_from_blade(x_blade: np.ndarray, rotor: Bo105Rotor) -> np.ndarray:
+    """Rotor quantities from blade 0's periodic record: blade b is blade 0 a quarter rev later."""
+    n = x_blade.shape[0]
+    shift = n // rotor.n_blades
+    return np.stack([np.roll(x_blade, -b * shift, axis=0) for b in range(rotor.n_blades)], axis=1)
+
+
+def _validation_start(rotor: Bo105Rotor, op: OperatingPoint, controls: np.ndarray, blades: np.ndarray) -> np.ndarray:
+    r"""Validation state at psi = 0 from design blade states (blades, 8).
+
+    Pitt--Peters states start at the Drees values :math:`\lambda_0(1, k_x, k_y)`, the
+    Jones states at their quasi-steady values :math:`A_k U\sin\alpha_{qs}`.
+    """
+    dyn = _Dynamics(_model(rotor), op, "design", rotor.n_blades)
+    cp, sp = np.cos(dyn.offsets), np.sin(dyn.offsets)
+    thc = controls[0] + controls[1] * cp + controls[2] * sp
+    thc_dot = rotor.omega * (controls[2] * cp - controls[1] * sp)
+    kin = (blades @ dyn.kin).reshape(rotor.n_blades, 5, dyn.S)
+    u, _, _, alpha, _ = dyn.kinematics(kin, cp, sp, thc, thc_dot, dyn.design_inflow(cp, sp))
+    A1, _, A2, _ = JONES
+    w = u * np.sin(alpha)
+    kx, ky = op.drees
+    lam = op.induced * np.array([1.0, kx, ky])
+    return np.concatenate((blades.reshape(-1), lam, np.stack((A1 * w, A2 * w), axis=-1).reshape(-1)))
+
+
+def _relabel(x: np.ndarray, dyn: _Dynamics) -> np.ndarray:
+    """Quarter-revolution symmetry: blade b's state becomes blade b+1's (Pitt--Peters states kept)."""
+    B, S = dyn.B, dyn.S
+    lead = x.shape[:-1]
+    nb = _N_STATES * B
+    blades = np.roll(x[..., :nb].reshape(lead + (B, _N_STATES)), 1, axis=-2).reshape(lead + (nb,))
+    jones = np.roll(x[..., nb + 3 :].reshape(lead + (B, S, 2)), 1, axis=-3).reshape(lead + (-1,))
+    return np.concatenate((blades, x[..., nb : nb + 3], jones), axis=-1)
+
+
+def _validation_orbit(
+    rotor: Bo105Rotor,
+    op: OperatingPoint,
+    controls: np.ndarray,
+    steps: int,
+    substeps: int,
+    guess: np.ndarray,
+    targets: np.ndarray,
+) -> tuple[np.ndarray, float, int, np.ndarray, np.ndarray, np.ndarray]:
+    """Shoot the symmetric validation orbit over a quarter revolution (module docstring).
+
+    Returns (controls, residual, iterations, state at psi = 0, states over one revolution
+    (steps, n), outputs (steps, blades, 7)).
+    """
+    dyn = _Dynamics(_model(rotor), op, "validation", rotor.n_blades)
+    dt = 2.0 * np.pi / (rotor.omega * steps)
+    quarter = steps // rotor.n_blades
+    scales = _state_scales(dyn)
+    psi = 2.0 * np.pi * np.arange(quarter)[:, None, None] / steps + dyn.offsets
+    zeros = np.zeros((quarter, 1, 1))
+    n = dyn.n
+
+    def residual(Z):
+        xf, y = _march(dyn, Z[:, :n], zeros, Z[:, n:], dt, substeps)
+        hub = _mean_hub(y, psi, rotor, rotor.n_blades)
+        return np.hstack(((_relabel(xf, dyn) - Z[:, :n]) / scales, (hub - targets) / _LOAD_SCALE))
+
+    z0 = np.r_[guess, controls]
+    fd = np.r_[1e-7 * scales, np.full(3, _CONTROL_STEP)]
+    z, err, it = _newton(residual, z0, fd, _TOL, 25, "validation trim")
+    ctrl = z[n:]
+    _, y, xs = _march(dyn, z[None, :n], np.zeros((steps, 1, 1)), ctrl[None], dt, substeps, keep_states=True)
+    return ctrl, err, it, z[:n], xs[:, 0], y[:, 0]
+
+
+def trim(
+    rotor: Bo105Rotor | None = None,
+    mu: float = 0.23,
+    targets=(20010.0, 746.0, -85.0),
+    *,
+    aero: str = "design",
+    steps_per_rev: int = 140,
+    substeps: int = 1,
+) -> TrimResult:
+    r"""Trim the rotor: controls and periodic steady state giving the target mean hub loads.
+
+    Newton's method on the periodic orbit and :math:`(\theta_0, \theta_{1c}, \theta_{1s})`
+    together (module docstring, "Trim").  The mean inflow of the design model comes from
+    momentum theory at the target thrust ``targets[0]``.
+
+    Parameters
+    ----------
+    rotor : Bo105Rotor, optional
+        Default ``Bo105Rotor()``.
+    mu : float
+        Advance ratio (seed 000: 0.23).
+    targets : (float, float, float)
+        Mean :math:`(F_Z, M_X, M_Y)`, N, N m, N m (seed 000 Sec. 3.1).
+    aero : {"design", "validation"}
+        Aerodynamic model.  The validation trim starts from the design trim.
+    steps_per_rev : int
+        Samples per revolution (a multiple of the number of blades; seed 000: 140).
+    substeps : int
+        RK4 steps per sample.
+
+    Returns
+    -------
+    TrimResult
+
+    Raises
+    ------
+    ConvergenceError
+        Newton's method failed.
+    """
+    rotor = Bo105Rotor() if rotor is None else rotor
+    steps, substeps = _check_steps(rotor, steps_per_rev, substeps)
+    if aero not in ("design", "validation"):
+        raise InvalidArgumentError("aero", f"must be 'design' or 'validation', got {aero!r}")
+    if not 0.0 < mu < 0.5:
+        raise InvalidArgumentError("mu", f"must lie in (0, 0.5), got {mu!r}")
+    targets = np.asarray(targets, dtype=float)
+    if targets.shape != (3,) or not np.all(np.isfinite(targets)) or targets[0] <= 0:
+        raise InvalidArgumentError("targets", "must be (thrust > 0, M_X, M_Y), finite")
+    op = _operating_point(rotor, mu, targets[0])
+    guess = _initial_controls(rotor, op)
+    ctrl, err, it, xs, y = _design_orbit(rotor, op, guess, steps, substeps, np.zeros(_N_STATES), targets)
+    x0 = _rotor_from_blade(xs, rotor)[0]
+    if aero == "validation":
+        start = _validation_start(rotor, op, ctrl, x0)
+        ctrl, err, it_v, x_full, xs_full, y_full = _validation_orbit(rotor, op, ctrl, steps, substeps, start, targets)
+        it += it_v
+        x0_state, xs, y_rotor = x_full, xs_full[:, :_N_STATES], y_full
+    else:
+        x0_state, y_rotor = x0.reshape(-1), _rotor_from_blade(y, rotor)
+    psi = 2.0 * np.pi * np.arange(steps) / steps
+    hub = hub_loads(y_rotor[..., 0], y_rotor[..., 6], psi, root_offset=rotor.root_offset)
+    return TrimResult(
+        rotor=rotor,
+        aero=aero,
+        operating_point=op,
+        targets=targets,
+        controls=ctrl,
+        hub_mean=hub.mean(axis=0),
+        residual=err,
+        iterations=it,
+        steps_per_rev=steps,
+        substeps=substeps,
+        initial_state=x0_state,
+        blade_states=xs,
+        blade_outputs=y_rotor[:, 0],
+        hub=hub,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Nonlinear time response of the four-blade rotor.
+
+    Attributes
+    ----------
+    psi : ndarray, shape (n,)
+        Azimuth of blade 0 at the samples, rad (0 at the start).
+    blade_outputs : ndarray, shape (n, blades, 7)
+        ``OUTPUTS`` of every blade.
+    hub : ndarray, shape (n, 3)
+        Hub loads (F_Z, M_X, M_Y).
+    final_state : ndarray
+        State after the last sample.
+    steps_per_rev : int
+    """
+
+    psi: np.ndarray
+    blade_outputs: np.ndarray
+    hub: np.ndarray
+    final_state: np.ndarray
+    steps_per_rev: int
+
+
+def simulate(trim_result: TrimResult, voltages, *, aero: str | None = None) -> SimulationResult:
+    r"""Simulate the nonlinear rotor from the trimmed state with per-blade voltage inputs.
+
+    The voltages are held over each sample (zero-order hold); the integration is the one of
+    the trim (``steps_per_rev`` samples per revolution, ``substeps`` RK4 steps per sample).
+    Starting from the trim of another aerodynamic model, the blade states are carried over
+    and the extra validation states start at Drees / quasi-steady values.
+
+    Parameters
+    ----------
+    trim_result : TrimResult
+        Trim (controls, initial state, sampling).
+    voltages : array_like, shape (n, blades)
+        Voltage of blade b over sample k, V.
+    aero : {"design", "validation", "vacuum"}, optional
+        Default: the aerodynamic model of the trim.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    tr = trim_result
+    rotor = tr.rotor
+    aero = tr.aero if aero is None else aero
+    V = np.asarray(voltages, dtype=float)
+    if V.ndim != 2 or V.shape[1] != rotor.n_blades or not np.all(np.isfinite(V)):
+        raise InvalidArgumentError("voltages", f"must be a finite array of shape (n, {rotor.n_blades}), got {V.shape}")
+    dyn = _Dynamics(_model(rotor), tr.operating_point, aero, rotor.n_blades)
+    nb = _N_STATES * rotor.n_blades
+    x0 = tr.initial_state
+    if aero == "validation" and tr.aero != "validation":
+        x0 = _validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(rotor.n_blades, _N_STATES))
+    elif aero != "validation":
+        x0 = x0[:nb]
+    dt = 2.0 * np.pi / (rotor.omega * tr.steps_per_rev)
+    xf, y = _march(dyn, x0, V, tr.controls, dt, tr.substeps)
+    psi = 2.0 * np.pi * np.arange(V.shape[0]) / tr.steps_per_rev
+    hub = hub_loads(y[..., 0], y[..., 6], psi, root_offset=rotor.root_offset)
+    return SimulationResult(psi, y, hub, xf, tr.steps_per_rev)
+
+
+def hub_loads(shear, flap_moment, psi, *, root_offset: float = 0.23) -> np.ndarray:
+    r"""Hub loads of an :math:`N_b`-blade rotor from the blade root loads.
+
+    Blade b is at :math:`\psi_b = \psi + 2\pi b/N_b`; its root shear :math:`F_{z,b}` (up)
+    and root flap moment :math:`M_{\beta,b}` act at radius e (``root_offset``), so the
+    moment about the shaft axis is :math:`M_b = M_{\beta,b} + e F_{z,b}` and
+
+    .. math::
+
+        F_Z = \sum_b F_{z,b},\qquad M_X = \sum_b M_b\sin\psi_b,\qquad
+        M_Y = -\sum_b M_b\cos\psi_b .
+
+    Consequently a k/rev blade harmonic reaches :math:`F_Z` only if k is a multiple of
+    :math:`N_b`, and :math:`M_X, M_Y` only if :math:`k \pm 1` is (as the
+    :math:`jN_b` /rev hub harmonic); seed 000, Sec. 3.1.
+
+    Parameters
+    ----------
+    shear, flap_moment : array_like, shape (n, N_b)
+        Root loads of each blade, N and N m.
+    psi : array_like, shape (n,)
+        Azimuth of blade 0, rad.
+    root_offset : float
+        e, m.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        :math:`(F_Z, M_X, M_Y)`.
+    """
+    fz = np.asarray(shear, dtype=float)
+    mb = np.asarray(flap_moment, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    if fz.ndim != 2 or fz.shape != mb.shape or psi.shape != fz.shape[:1]:
+        raise InvalidArgumentError("shear", f"shear {fz.shape}, flap_moment {mb.shape} and psi {psi.shape} disagree")
+    nb = fz.shape[1]
+    psib = psi[:, None] + 2.0 * np.pi * np.arange(nb) / nb
+    mh = mb + root_offset * fz
+    return np.stack((fz.sum(1), (mh * np.sin(psib)).sum(1), -(mh * np.cos(psib)).sum(1)), axis=1)
+
+
+def harmonics(signal, steps_per_rev: int, orders) -> np.ndarray:
+    r"""Amplitudes of the k/rev harmonics of a record sampled at ``steps_per_rev``.
+
+    Uses the last whole revolutions of the record:
+    :math:`A_0 = \overline{y}`, :math:`A_k = \bigl|\tfrac{2}{n}\sum_j y_j e^{-ik\psi_j}\bigr|`,
+    so that :math:`y = A_0 + \sum_k A_k\cos(k\psi + \phi_k)`.
+
+    Parameters
+    ----------
+    signal : array_like, shape (n, ...)
+    steps_per_rev : int
+    orders : sequence of int
+        Harmonic orders k (0 <= k < steps_per_rev / 2).
+
+    Returns
+    -------
+    ndarray, shape (len(orders),) + signal.shape[1:]
+    """
+    y = np.asarray(signal, dtype=float)
+    N = int(steps_per_rev)
+    revs = y.shape[0] // N
+    if revs < 1:
+        raise InvalidArgumentError("signal", f"needs at least one revolution ({N} samples), got {y.shape[0]}")
+    ks = np.asarray(orders, dtype=int)
+    if np.any(ks < 0) or np.any(2 * ks >= N):
+        raise InvalidArgumentError("orders", f"must lie in [0, {N // 2}), got {list(ks)}")
+    tail = y[y.shape[0] - revs * N :]
+    psi = 2.0 * np.pi * np.arange(revs * N) / N
+    basis = np.exp(-1j * np.outer(ks, psi))
+    c = np.tensordot(basis, tail, axes=(1, 0)) / (revs * N)
+    scale = np.where(ks == 0, 1.0, 2.0).reshape((-1,) + (1,) * (y.ndim - 1))
+    return np.where(ks.reshape(scale.shape) == 0, c.real, scale * np.abs(c))
+
+
+def linearized_blade(trim_result: TrimResult, steps_per_rev: int | None = None) -> DiscretePeriodicSystem:
+    r"""The time-periodic linearized blade (design aerodynamics) around the trimmed orbit.
+
+    Exact derivatives of the sampled nonlinear model: with :math:`x_{k+1} = F_k(x_k, V_k)`
+    the RK4 map of one sample (voltage held) and :math:`y_k = g_k(x_k, V_k)`,
+
+    .. math::
+
+        A_k = \partial F_k/\partial x,\quad B_k = \partial F_k/\partial V,\quad
+        C_k = \partial g_k/\partial x,\quad D_k = \partial g_k/\partial V
+
+    at the periodic orbit :math:`x_k` of blade 0 (:math:`\psi_k = 2\pi k/N`), by central
+    differences with steps :math:`10^{-6}` of the state scales (0.1 m, 0.01 m, 0.01 m,
+    0.01 rad and :math:`\Omega` times these for the rates) and 1 V, evaluated for all k at
+    once.  The truncation error is :math:`O(h^2)` relative, i.e. ~1e-10.  D is zero: the
+    voltage drives only the torsion acceleration, which no output contains (seed 000:
+    :math:`D_{22} = 0`).
+
+    Parameters
+    ----------
+    trim_result : TrimResult
+        A trim with ``aero="design"`` (the validation blades are coupled through the inflow).
+    steps_per_rev : int, optional
+        Samples per revolution N; default that of the trim.  Another N re-solves the periodic
+        orbit for that sampling with the trim controls, with enough RK4 substeps to keep the
+        integration step at most the trim's.
+
+    Returns
+    -------
+    DiscretePeriodicSystem
+        Period N, 8 states :math:`[q, \dot q]`, 1 input (voltage, V), 7 outputs
+        ``OUTPUTS`` = [F_z (N), a_1..a_5 (m/s^2), M_beta (N m)].
+    """
+    tr = trim_result
+    if tr.aero != "design":
+        raise InvalidArgumentError("trim_result", "linearize around a design trim (aero='design')")
+    rotor, op = tr.rotor, tr.operating_point
+    N, _ = _check_steps(rotor, tr.steps_per_rev if steps_per_rev is None else steps_per_rev, 1)
+    substeps = -(-tr.steps_per_rev * tr.substeps // N)  # ceil: integration step <= the trim's
+    if N == tr.steps_per_rev:
+        substeps, orbit = tr.substeps, tr.blade_states
+    else:
+        orbit = _design_orbit(rotor, op, tr.controls, N, substeps, tr.blade_states[0], None)[3]
+    dyn = _Dynamics(_model(rotor), op, "design", 1)
+    dt = 2.0 * np.pi / (rotor.omega * N)
+    n = _N_STATES
+    h = np.r_[1e-6 * _state_scales(dyn), 1.0]
+    pert = np.vstack((np.diag(h), -np.diag(h)))  # (2(n+1), n+1)
+    X = orbit[:, None, :] + pert[None, :, :n]
+    V = pert[None, :, n:]
+    t = dt * np.arange(N)[:, None]
+    xn, y = _sample(dyn, t, X, V, tr.controls, dt, substeps)
+    y = y[..., 0, :]
+    dF = (xn[:, : n + 1] - xn[:, n + 1 :]) / (2.0 * h)[None, :, None]
+    dG = (y[:, : n + 1] - y[:, n + 1 :]) / (2.0 * h)[None, :, None]
+    A = np.swapaxes(dF[:, :n], 1, 2)
+    B = np.swapaxes(dF[:, n:], 1, 2)
+    C = np.swapaxes(dG[:, :n], 1, 2)
+    D = np.swapaxes(dG[:, n:], 1, 2)
+    return DiscretePeriodicSystem(A, B, C, D)
+
+
+@dataclass(frozen=True)
+class ModalFrequencies:
+    """Rotating natural frequencies of the blade in vacuum at zero pitch, per rev."""
+
+    flap: tuple[float, float]
+    lag: float
+    torsion: float
+
+
+def _vacuum_equilibrium(rotor: Bo105Rotor, voltage: float) -> tuple[_Dynamics, np.ndarray]:
+    """Static equilibrium of the rotating blade in vacuum at zero pitch (Newton on q'' = 0)."""
+    dyn = _Dynamics(_model(rotor), None, "vacuum", 1)
+    zero = np.zeros(3)
+    scales = _state_scales(dyn)[:4]
+
+    def residual(Z):
+        x = np.hstack((Z, np.zeros_like(Z)))
+        return dyn(0.0, x, voltage, zero)[0][:, 4:] / (scales * dyn.Om**2)
+
+    q, _, _ = _newton(residual, np.zeros(4), 1e-7 * scales, 1e-13, 10, "vacuum equilibrium")
+    return dyn, np.r_[q, np.zeros(4)]
+
+
+def rotating_frequencies(rotor: Bo105Rotor | None = None) -> ModalFrequencies:
+    r"""Rotating natural frequencies of the blade model without aerodynamics.
+
+    The nonlinear equations (``aero="vacuum"``, zero pitch) are linearized about their
+    static equilibrium by central differences; the frequencies are :math:`|\lambda|/\Omega`
+    of the eigenvalues of the 8x8 Jacobian (undamped natural frequencies, per rev), each
+    assigned to the mode with the largest mass-weighted eigenvector component.  The
+    gyroscopic precone coupling and the centrifugal stiffening are included.
+    """
+    rotor = Bo105Rotor() if rotor is None else rotor
+    dyn, x = _vacuum_equilibrium(rotor, 0.0)
+    h = 1e-6 * _state_scales(dyn)
+    X = np.vstack((x + np.diag(h), x - np.diag(h)))
+    f = dyn(0.0, X, 0.0, np.zeros(3))[0]
+    J = ((f[:_N_STATES] - f[_N_STATES:]) / (2.0 * h)[:, None]).T
+    lam, vec = np.linalg.eig(J)
+    weight = np.abs(vec[:4]) * np.sqrt(dyn.m.modal_mass)[:, None]
+    nu = {}
+    for k in np.flatnonzero(lam.imag > 0):
+        nu[int(np.argmax(weight[:, k]))] = abs(lam[k]) / rotor.omega
+    if sorted(nu) != [0, 1, 2, 3]:
+        raise ConvergenceError("rotating_frequencies: could not assign the four modes")
+    return ModalFrequencies((float(nu[0]), float(nu[1])), float(nu[2]), float(nu[3]))
+
+
+def quasi_static_tip_twist(rotor: Bo105Rotor | None = None, voltage: float = 1000.0) -> float:
+    r"""Quasi-static elastic tip twist (degrees) produced by ``voltage`` on the rotating blade.
+
+    Difference of the static equilibria of the nonlinear vacuum model (zero pitch) with and
+    without the voltage.
+    """
+    rotor = Bo105Rotor() if rotor is None else rotor
+    tip = [_vacuum_equilibrium(rotor, v)[1][3] for v in (float(voltage), 0.0)]
+    return float(np.rad2deg(tip[0] - tip[1]))
+
+
+@lru_cache(maxsize=4)
+def _design_trim(mu: float) -> TrimResult:
+    return trim(Bo105Rotor(), mu)
+
+
+def system(mu: float = 0.23, steps_per_rev: int = 140) -> DiscretePeriodicSystem:
+    """The linearized blade for ``pstudio``: voltage -> [F_z, a_1..a_5] (seed 000 Sec. 3.1).
+
+    The default :class:`Bo105Rotor` trimmed at ``mu`` to seed 000's targets (140 steps/rev),
+    linearized with period ``steps_per_rev`` (a multiple of 4; e.g. 28 as in seed 000's
+    identification, integrated with the same RK4 step); 8 states, 1 input (V), 6 outputs
+    (N, m/s^2).
+    """
+    sys = linearized_blade(_design_trim(float(mu)), steps_per_rev=int(steps_per_rev))
+    return DiscretePeriodicSystem(sys.A, sys.B, sys.C[:, :6], sys.D[:, :6])
