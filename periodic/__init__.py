@@ -30,7 +30,6 @@ from .h2_design import h2_output_feedback, h2_state_feedback, periodic_kalman
 from .identification import identify
 from .lifting import cyclic_reformulation, from_statespace, frozen_statespace, lift
 from .output_feedback import periodic_output_feedback
-from .periodic_schur import periodic_schur
 from .simulation import simulate, white_noise_response
 from .systems import ContinuousPeriodicSystem, DiscretePeriodicSystem, MechanicalSystem
 
@@ -40,7 +39,6 @@ __all__ = [
     "MechanicalSystem",
     "FloquetResult",
     "floquet",
-    "periodic_schur",
     "h2_norm",
     "continuous_h2_norm",
     "periodic_lyapunov_forward",
