@@ -33,7 +33,11 @@ class InvalidArgumentError(PeriodicStudioError, ValueError):
 
     def __init__(self, argument: str, message: str):
         self.argument = argument
+        self.message = message
         super().__init__(f"{argument}: {message}")
+
+    def __reduce__(self):  # picklable, so that it crosses process boundaries intact
+        return (type(self), (self.argument, self.message))
 
 
 class NumericalError(PeriodicStudioError, ArithmeticError):

@@ -173,6 +173,10 @@ def _build_parser() -> _Parser:
     p = sub.add_parser("demo", help="run the studio's main job and write a report (Markdown + PNG)")
     p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")
     p.set_defaults(func=_cmd_demo)
+
+    from studio import robustness_commands
+
+    robustness_commands.register(sub, _emit)
     return parser
 
 
