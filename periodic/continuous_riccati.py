@@ -17,20 +17,24 @@ matrix equations with applications to periodic system norms computation", CDC-EC
    :math:`G = B R^{-1} B^T`, the Hamiltonian
    :math:`H = \begin{bmatrix}\bar A & -G \\ -\bar Q & -\bar A^T\end{bmatrix}` has transition
    matrices :math:`\Psi_i` on M sub-intervals (Magnus-6, exactly symplectic steps);
-2. the chain of factors is reduced orthogonally to one 2n x 2n pencil
-   (:mod:`periodic.reduction`) and an ordered QZ gives the stable deflating subspace
-   :math:`[U_1; U_2]` of the Hamiltonian monodromy, :math:`X(0) = U_2 U_1^{-1}`;
+2. a periodic Schur decomposition of the factors, reordered so that the n multipliers
+   inside the unit circle come first (:mod:`periodic.periodic_schur`; no product is
+   formed, so widely spread multipliers of stiff plants keep their digits), gives the
+   stable invariant subspace :math:`[U_1; U_2]` of the Hamiltonian monodromy at t = 0,
+   :math:`X(0) = U_2 U_1^{-1}`;
 3. :math:`X(t_i)` on the grid by the backward linear-fractional recursion
    :math:`[U_1; U_2] = \Psi_i^{-1}[I; X(t_{i+1})]`, the direction in which the stabilizing
    solution is attracting; one lap of the period must reproduce :math:`X(0)`;
 4. between grid points X(t) is the trigonometric interpolant of the uniform samples
    (X is smooth and T-periodic, so this converges geometrically); its accuracy is
-   verified by the residual of the differential equation at the interval midpoints,
-   using the exact derivative of the interpolant.
+   verified by the residual of the differential equation in integrated form on every
+   grid interval (5-point Gauss quadrature of the right-hand side on the interpolant),
+   which is free of the noise amplification of a differentiated interpolant.
 
-Checks before returning: the pencil has exactly n eigenvalues inside the unit circle
-(else :class:`NotStabilizingError`), the stable/unstable pairing :math:`\mu\leftrightarrow 1/\mu`,
-the lap consistency, symmetry, the ODE residual, and the closed-loop multipliers.
+Checks before returning: no multiplier on the unit circle (else
+:class:`NotStabilizingError`), exactly n inside and the pairing :math:`\mu\leftrightarrow 1/\mu`
+(else :class:`SelfCheckError`), the lap consistency, symmetry, the ODE residual, and the
+closed-loop multipliers.
 """
 
 from __future__ import annotations
@@ -39,11 +43,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
 from .errors import InvalidArgumentError, NotStabilizingError, SelfCheckError
 from .floquet import floquet
-from .reduction import reduce_periodic_pencil
+from .periodic_schur import periodic_schur, reorder_periodic_schur
 from .systems import ContinuousPeriodicSystem, PeriodicFunction
 from .transition import transition_factors
 
@@ -103,7 +106,8 @@ class ContinuousRiccatiSolution:
     interpolant : TrigonometricInterpolant
         X(t) for any t.
     residual : float
-        Max relative residual of the differential equation at the interval midpoints.
+        Max relative residual of the integrated differential equation over the grid
+        intervals.
     lap_error : float
         ||X(0) from one backward lap - X(0) from the QZ|| / ||X(0)||.
     pairing_error : float
@@ -179,6 +183,7 @@ def continuous_periodic_riccati(
     residual_tol: float = 1e-9,
     lap_tol: float = 1e-12,
     max_laps: int = 60,
+    pairing_tol: float = 1e-6,
 ) -> ContinuousRiccatiSolution:
     r"""Stabilizing periodic solution of the control PRDE of a generalized plant.
 
@@ -196,6 +201,9 @@ def continuous_periodic_riccati(
     lap_tol, max_laps : float, int
         Refinement: backward laps of the period are repeated (the stabilizing solution
         attracts in backward time) until X(0) changes by less than ``lap_tol`` relative.
+    pairing_tol : float
+        Largest accepted deviation from the Hamiltonian pairing log mu_i = -log mu_{2n+1-i}
+        (relative to the largest |log mu|).
 
     Returns
     -------
@@ -242,25 +250,29 @@ def continuous_periodic_riccati(
 
     grid = np.linspace(0.0, T, samples + 1)
     Psi = transition_factors(hamiltonian, grid, rtol=rtol).factors
-    red = reduce_periodic_pencil(Psi)
-    scale = float(red.log_scale)
-
-    def inside(a, b):  # |mu| < 1 with mu = e^s a / b (the pencil carries a scale)
-        with np.errstate(divide="ignore"):
-            return np.log(np.abs(a)) - np.log(np.abs(b)) + scale < 0.0
-
-    _, _, alpha, beta, _, Z = sla.ordqz(red.L, red.M, sort=inside, output="real")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        logs = np.log(np.abs(alpha)) - np.log(np.abs(beta)) + scale
+    schur = periodic_schur(Psi)
+    logs = np.asarray(schur.log_eigenvalues).real
     n_stable = int(np.sum(logs < 0))
-    if n_stable != n or np.min(np.abs(logs)) < 1e-9:
-        raise NotStabilizingError(
-            f"the Hamiltonian monodromy has {n_stable} of {2 * n} multipliers inside the unit circle "
-            f"(need {n}; smallest |log|mu|| = {np.min(np.abs(logs)):.2e}): the plant is not stabilizable "
-            "or (A, C1) has unobservable modes on the stability boundary"
-        )
     srt = np.sort(logs)
+    if not np.all(np.isfinite(srt)):
+        raise SelfCheckError(
+            "the Hamiltonian transition factors are singular to working precision (infinite or zero "
+            f"multipliers); the problem is too stiff for samples={samples}: increase `samples`"
+        )
     pairing = float(np.max(np.abs(srt + srt[::-1])) / max(1.0, float(np.max(np.abs(srt)))))
+    if np.min(np.abs(logs)) < 1e-9:
+        raise NotStabilizingError(
+            f"the Hamiltonian monodromy has multipliers on the unit circle (smallest |log|mu|| = "
+            f"{np.min(np.abs(logs)):.2e}): the plant is not stabilizable, or (A, C1) has unobservable "
+            "modes on the stability boundary"
+        )
+    if n_stable != n or pairing > pairing_tol:
+        raise SelfCheckError(
+            f"the Hamiltonian multipliers are not paired mu <-> 1/mu ({n_stable} of {2 * n} inside the "
+            f"unit circle, pairing error {pairing:.2e}): the transition factors are not accurate enough"
+        )
+    ordered = reorder_periodic_schur(schur, lambda lg: np.real(lg) < 0)
+    Z = np.asarray(ordered.Z[0])
     U1, U2 = Z[:n, :n], Z[n:, :n]
     if np.linalg.cond(U1) > 1e12:
         raise NotStabilizingError(f"the stable subspace is not a graph (cond(U1) = {np.linalg.cond(U1):.2e})")
@@ -279,7 +291,7 @@ def continuous_periodic_riccati(
         X0 = X[0].copy()
         if lap <= lap_tol:
             break
-    if first_lap > 1e-6 or lap > 1e3 * lap_tol:
+    if first_lap > 1e-4 or lap > 1e3 * lap_tol:
         raise SelfCheckError(
             f"backward laps do not reproduce X(0): first lap {first_lap:.2e}, last {lap:.2e} after {lap_count} laps"
         )

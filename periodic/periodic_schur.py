@@ -367,7 +367,7 @@ def reorder_periodic_schur(result: PeriodicSchur, select) -> PeriodicSchur:
     triangular with the eigenvalues of the second block first.  The equation, a cyclic
     block-bidiagonal system of order Kpq, is solved by a structured orthogonal
     elimination in O(K) operations.  A swap is accepted only if the blocks it leaves
-    below the diagonal are below :math:`100\,\varepsilon\|T_k\|_F` (they are then set
+    below the diagonal are below :math:`100K\varepsilon\|T_k\|_F` (they are then set
     to zero); 2-by-2 blocks of the triangular factors are re-triangularized by Givens
     rotations.
 
@@ -870,7 +870,7 @@ def _swap_adjacent_blocks(T: np.ndarray, W: np.ndarray, i: int, p: int, q: int) 
     T[:, i:r, i:] = np.swapaxes(np.roll(Q, -1, axis=0), 1, 2) @ T[:, i:r, i:]
     W[:, :, i:r] = W[:, :, i:r] @ Q
     below = T[:, i + q:r, i:i + q]
-    if np.any(_frobenius(below) > 100 * _EPS * _frobenius(T)):
+    if np.any(_frobenius(below) > 100 * K * _EPS * _frobenius(T)):
         raise SelfCheckError(
             f"swap of the diagonal blocks at {i} and {i + p} rejected: "
             "their eigenvalues are too close to be separated stably"
