@@ -104,7 +104,13 @@ def dynamic_output_feedback_loop(plant: DiscretePeriodicSystem, Ac, Bc, Cc, Dc) 
     Dc = _check_gain("Dc", Dc, N, m, p)
     D22 = plant.D22
     # u = Tinv (Cc xi + Dc (C2 x + D21 w)),  T = I - Dc D22
-    Tinv = np.linalg.inv(np.eye(m) - Dc @ D22) if np.any(D22) else np.broadcast_to(np.eye(m), (N, m, m))
+    if np.any(D22):
+        Tmat = np.eye(m) - Dc @ D22
+        if np.max(np.linalg.cond(Tmat)) > 1e12:
+            raise NumericalError("the controller loop through D22 is not well posed: I - Dc D22 is singular")
+        Tinv = np.linalg.inv(Tmat)
+    else:
+        Tinv = np.broadcast_to(np.eye(m), (N, m, m))
     Ux = Tinv @ Dc @ plant.C2
     Uxi = Tinv @ Cc
     Uw = Tinv @ Dc @ plant.D21

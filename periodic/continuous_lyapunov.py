@@ -157,6 +157,12 @@ def continuous_periodic_lyapunov(
         raise InvalidArgumentError("Q", f"must have shape ({n}, {n}), got {fq.shape}")
     if direction not in ("forward", "reverse"):
         raise InvalidArgumentError("direction", f"must be 'forward' or 'reverse', got {direction!r}")
+    probe = fq(np.linspace(0.0, period, 33))
+    qscale = max(1.0, float(np.max(np.abs(probe))))
+    if np.max(np.abs(probe - np.swapaxes(probe, -1, -2))) > 1e-12 * qscale:
+        raise InvalidArgumentError("Q", "must be symmetric")
+    if np.min(np.linalg.eigvalsh(probe)) < -1e-12 * qscale:
+        raise InvalidArgumentError("Q", "must be positive semidefinite (the solution is a gramian)")
     sysA = ContinuousPeriodicSystem(fa, period=period)
     K = default_intervals(sysA) if intervals is None else int(intervals)
     grid = np.linspace(0.0, period, K + 1)

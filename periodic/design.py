@@ -84,10 +84,16 @@ def certify(closed_loop, objective: float | None = None, *, rtol: float = 1e-6) 
             f"the designed closed loop is unstable: spectral radius {fl.spectral_radius:.6g}"
         )
     h = h2_norm(closed_loop, gramian="both")
+    scale = max(h.controllability, np.finfo(float).tiny)
+    if abs(h.controllability - h.observability) > 1e-8 * scale:
+        raise SelfCheckError(
+            f"the closed-loop gramians disagree: H2 {h.controllability:.12g} (controllability) vs "
+            f"{h.observability:.12g} (observability)"
+        )
     gap = None
     if objective is not None:
-        gap = abs(h.controllability - objective) / h.controllability
-        if gap > rtol:
+        gap = abs(h.controllability - objective) / scale
+        if gap > rtol and abs(h.controllability - objective) > 1e-14:
             raise SelfCheckError(
                 f"certified closed-loop H2 norm {h.controllability:.10g} disagrees with the design's "
                 f"{objective:.10g} (relative gap {gap:.2e} > {rtol:g})"

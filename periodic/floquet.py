@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import InvalidArgumentError
 from .systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
+from .periodic_schur import periodic_log_eigenvalues
 from .transition import transition_factors
 
 __all__ = ["FloquetResult", "floquet", "product_log_eigenvalues", "default_intervals"]
@@ -37,15 +38,9 @@ __all__ = ["FloquetResult", "floquet", "product_log_eigenvalues", "default_inter
 def product_log_eigenvalues(factors: np.ndarray) -> tuple[np.ndarray, str]:
     """Log-eigenvalues of ``factors[-1] @ ... @ factors[0]`` and the method used.
 
-    Uses the periodic Schur decomposition when available (:mod:`periodic.periodic_schur`),
-    which keeps tiny multipliers accurate; otherwise the orthogonal pencil reduction.
+    Uses the periodic Schur decomposition (:mod:`periodic.periodic_schur`), which keeps
+    tiny multipliers accurate.
     """
-    try:
-        from .periodic_schur import periodic_log_eigenvalues
-    except ImportError:  # pragma: no cover - the module ships with the package
-        from .reduction import product_log_eigenvalues as reduced
-
-        return reduced(factors), "orthogonal pencil reduction + QZ"
     return periodic_log_eigenvalues(factors), "periodic Schur (periodic QR)"
 
 
@@ -79,8 +74,10 @@ class FloquetResult:
 
     @property
     def multipliers(self) -> np.ndarray:
-        """The characteristic multipliers :math:`\\mu_i`."""
-        return np.exp(self.log_multipliers)
+        """The characteristic multipliers :math:`\\mu_i` (real ones with zero imaginary part)."""
+        mu = np.exp(self.log_multipliers)
+        real = np.isin(np.abs(self.log_multipliers.imag), (0.0, np.pi))
+        return np.where(real, mu.real + 0j, mu)
 
     @property
     def exponents(self) -> np.ndarray:
@@ -108,6 +105,7 @@ class FloquetResult:
             "multipliers": pairs(self.multipliers),
             "exponents": pairs(self.exponents),
             "spectral_radius": self.spectral_radius,
+            "log_spectral_radius": float(np.max(self.log_multipliers.real)),
             "stable": self.stable,
             "liouville_error": self.liouville_error,
             "method": self.method,

@@ -30,7 +30,7 @@ from .closed_loop import dynamic_output_feedback_loop, state_feedback_loop
 from .continuous_riccati import continuous_periodic_riccati
 from .design import DesignResult, certify
 from .discrete_riccati import periodic_riccati, periodic_riccati_filter
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, NumericalError
 from .h2 import h2_norm
 from .systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
@@ -212,6 +212,8 @@ def h2_output_feedback(plant: DiscretePeriodicSystem) -> DesignResult:
     if np.any(D22):
         m = plant.ncon
         T = np.eye(m) + Dc @ D22
+        if np.max(np.linalg.cond(T)) > 1e12:
+            raise NumericalError("the D22 correction is not well posed: I + Dc D22 is singular")
         Ti_C = np.linalg.solve(T, Cc)
         Ti_D = np.linalg.solve(T, Dc)
         Ac, Bc, Cc, Dc = Ac - Bc @ D22 @ Ti_C, Bc - Bc @ D22 @ Ti_D, Ti_C, Ti_D

@@ -156,6 +156,10 @@ def periodic_output_feedback(
     if plant.ncon == 0 or plant.nmeas == 0:
         raise InvalidArgumentError("plant", "static output feedback needs controls (ncon) and measurements (nmeas)")
     N, m, p = plant.period, plant.ncon, plant.nmeas
+    if constant and np.any(plant.D22 != plant.D22[:1]):
+        raise InvalidArgumentError(
+            "constant", "a constant gain with a time-varying D22 is not supported (the loop gain would vary)"
+        )
     t0 = time.perf_counter()
     if initial is None:
         F0 = np.zeros((m, p)) if constant else np.zeros((N, m, p))

@@ -304,13 +304,13 @@ class PeriodicFunction:
         return out.reshape(t_arr.shape + self.shape)
 
     def check_periodic(self, rtol: float = 1e-8) -> None:
-        """Raise if f(0) and f(T) differ (relative to the size of f over the period)."""
+        """Raise if f(t + T) and f(t) differ at probe times (relative to the size of f)."""
         if self.constant is not None:
             return
-        probe = np.linspace(0.0, self.period, 9)
-        vals = self(probe)
+        probe = np.linspace(0.0, self.period, 7, endpoint=False) + 0.0371 * self.period
+        vals, shifted = self(probe), self(probe + self.period)
         scale = max(float(np.max(np.abs(vals))), 1.0)
-        gap = float(np.max(np.abs(vals[0] - vals[-1])))
+        gap = float(np.max(np.abs(vals - shifted)))
         if gap > rtol * scale:
             raise InvalidArgumentError(
                 self.name, f"is not periodic with period {self.period}: |f(T) - f(0)| = {gap:.3g}"
@@ -380,9 +380,6 @@ class ContinuousPeriodicSystem(_PartitionMixin):
         """The period T (seconds, or whatever time unit the data use)."""
         return self._T
 
-    def _cols(self, f: PeriodicFunction, sl: slice, rows: bool) -> Callable:
-        return (lambda t: f(t)[..., sl, :]) if rows else (lambda t: f(t)[..., :, sl])
-
     def blocks(self) -> dict[str, Callable]:
         """Generalized-plant blocks as callables: B1, B2, C1, C2, D11, D12, D21, D22."""
         w, z = self.n_disturbances, self.n_performance
@@ -448,7 +445,12 @@ class MechanicalSystem:
     """
 
     def __init__(self, M, D, S, *, period: float, Qw=None, Qu=None, Cz=None, Dzu=None):
-        self.period = float(period)
+        try:
+            self.period = float(period)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError("period", f"must be a positive number, got {period!r}") from None
+        if not (np.isfinite(self.period) and self.period > 0):
+            raise InvalidArgumentError("period", f"must be a positive number, got {period!r}")
         self.M = PeriodicFunction("M", M, period)
         ndof = self.M.shape[0]
         if self.M.shape != (ndof, ndof):
@@ -487,6 +489,8 @@ class MechanicalSystem:
         full state when no ``Cz`` was given).
         """
         for label, v, lo in (("alpha", alpha, 0.0), ("beta", beta, -np.inf)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise InvalidArgumentError(label, f"must be a number, got {v!r}")
             if not np.isfinite(v) or (label == "alpha" and v <= lo):
                 raise InvalidArgumentError(label, f"must be a finite{' positive' if label == 'alpha' else ''} number, got {v}")
         self._check_mass(alpha)

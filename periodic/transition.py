@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-
+import scipy.linalg as sla
 
 from .errors import ConvergenceError, InvalidArgumentError
 from .expm import expm_batched
@@ -144,6 +144,28 @@ def transition_factors(
     steps = int(initial_steps)
     if steps < 1:
         raise InvalidArgumentError("initial_steps", f"must be a positive integer, got {initial_steps}")
+    # Diagonal balancing D^-1 F D (LAPACK gebal on the mean |F|): badly scaled states
+    # (positions vs velocities of stiff mechanical systems) otherwise set a rounding floor.
+    probe = np.linspace(grid[0], grid[-1], 4 * K + 1)
+    _, (d, _) = sla.matrix_balance(np.mean(np.abs(np.asarray(F(probe))), axis=0), permute=False, separate=True)
+    if np.all(d == 1.0):
+        G = F
+    else:
+
+        def G(t):
+            return np.asarray(F(t)) * (d[None, :] / d[:, None])
+
+    result = _refine(G, grid, rtol, steps, max_total_steps)
+    if G is not F:
+        result = TransitionFactors(
+            result.grid, result.factors * (d[:, None] / d[None, :]), result.steps, result.error_estimate
+        )
+    return result
+
+
+def _refine(F, grid, rtol, steps, max_total_steps) -> TransitionFactors:
+    """Step doubling until the sixth-order estimate is below ``rtol`` (see transition_factors)."""
+    K = grid.size - 1
     coarse = magnus_factors(F, grid, steps)
     previous_diff = np.inf
     while True:
@@ -160,4 +182,11 @@ def transition_factors(
         steps *= 2
         if err <= rtol:
             return TransitionFactors(grid, fine, steps, err)
+        if diff > 0.5 * previous_diff and steps >= 64:
+            # Refinement no longer reduces the difference: rounding sets a floor above rtol.
+            raise ConvergenceError(
+                f"transition matrices stagnate at a relative accuracy of about {diff:.1e} (> rtol={rtol:g}) "
+                f"after {steps} steps per interval: the problem is too stiff or badly scaled for this "
+                "tolerance; use more sub-intervals or a looser rtol"
+            )
         coarse, previous_diff = fine, diff

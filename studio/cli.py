@@ -143,6 +143,14 @@ def _build_parser() -> _Parser:
     parser = _Parser(prog="pstudio", description="Periodic Studio: analysis and design of periodic linear systems.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    _add = sub.add_parser
+
+    def add_parser(name, **kwargs):  # every sub-command also accepts --debug
+        p = _add(name, **kwargs)
+        p.add_argument("--debug", action="store_true", help="show tracebacks")
+        return p
+
+    sub.add_parser = add_parser
     sub.required = True
 
     p = sub.add_parser("analyze", help="Floquet multipliers/exponents and H2 norm of a plant")

@@ -72,19 +72,27 @@ def save_design(result: DesignResult, path: str | Path, plant_spec: str, params:
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_suffix(".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidArgumentError("--save", f"cannot create {path.parent} ({exc.strerror})") from None
     cl = result.closed_loop
     arrays = {k: np.asarray(v) for k, v in result.controller.items() if isinstance(v, np.ndarray)}
-    np.savez(
-        path,
-        method=np.array(result.method),
-        time=np.array(cl.time),
-        period=np.array(float(cl.period)),
-        plant=np.array(plant_spec),
-        params=np.array(repr(sorted(params.items()))),
-        h2_closed_loop=np.array(result.h2_closed_loop),
-        **arrays,
-    )
+    try:
+        handle = open(path, "wb")
+    except OSError as exc:
+        raise InvalidArgumentError("--save", f"cannot write {path} ({exc.strerror})") from None
+    with handle:
+        np.savez(
+            handle,
+            method=np.array(result.method),
+            time=np.array(cl.time),
+            period=np.array(float(cl.period)),
+            plant=np.array(plant_spec),
+            params=np.array(repr(sorted(params.items()))),
+            h2_closed_loop=np.array(result.h2_closed_loop),
+            **arrays,
+        )
     return path
 
 

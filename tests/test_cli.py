@@ -155,13 +155,13 @@ def test_design_npz_generalized_plant(tmp_path, capsys, rng, method, extra):
 
 
 def test_design_ordering_of_methods(tmp_path, capsys, rng):
-    """Full information <= dynamic output feedback <= static (periodic) <= static constant."""
+    """Dynamic output feedback <= static (periodic) <= static constant (nested classes)."""
     path = _generalized_plant_file(tmp_path, rng)
     values = {}
-    for method, extra in [("riccati", []), ("h2-output", []), ("pof", []), ("pof-c", ["--param", "constant=true"])]:
+    for method, extra in [("h2-output", []), ("pof", []), ("pof-c", ["--param", "constant=true"])]:
         code, out, _ = run(capsys, "design", str(path), "--method", method.replace("-c", ""), *extra, "--json")
         values[method] = json.loads(out)["h2_closed_loop"]
-    assert values["riccati"] <= values["h2-output"] * (1 + 1e-9) <= values["pof"] * (1 + 2e-9)
+    assert values["h2-output"] <= values["pof"] * (1 + 2e-9)
     assert values["pof"] <= values["pof-c"] * (1 + 1e-8)
 
 

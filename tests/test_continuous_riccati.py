@@ -98,3 +98,13 @@ def test_rotor_blade_design_reproduces_seed_002():
     assert res.certificate.objective_gap < 1e-9
     assert res.h2_closed_loop == pytest.approx(rotor_blade.PUBLISHED["h2_closed_loop"], rel=2e-4)
     assert res.certificate.stable
+
+
+def test_stiff_rotor_blade_design_is_certified():
+    """alpha = 0.05: Hamiltonian multipliers up to e^+-184; the Riccati cost must still equal
+    the closed-loop Lyapunov H2 norm (independent computation)."""
+    from plants import rotor_blade
+
+    res = h2_state_feedback(rotor_blade.system(alpha=0.05))
+    assert res.certificate.stable
+    assert res.certificate.objective_gap < 1e-8

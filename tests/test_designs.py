@@ -51,8 +51,16 @@ def test_dynamic_compensator_optimal_and_bounds(rng):
     sf = h2_state_feedback(plant)
     pof = periodic_output_feedback(plant)
     pof_c = periodic_output_feedback(plant, constant=True)
-    # full information <= output feedback <= static output feedback (periodic <= constant)
-    assert sf.h2_closed_loop <= dof.h2_closed_loop * (1 + 1e-10)
+    # full information (u = K x + W w) <= dynamic output feedback <= static output feedback
+    # (periodic <= constant).  Plain state feedback u = K x is NOT a lower bound: the
+    # compensator's feedthrough sees D21 w.  J_FI from the control Riccati solution:
+    P = np.roll(sf.controller["P"], -1, axis=0)
+    B1, B2, C1, D11, D12 = plant.B1, plant.B2, plant.C1, plant.D11, plant.D12
+    T = lambda M: np.swapaxes(M, -1, -2)
+    Lam = T(B2) @ P @ B2 + T(D12) @ D12
+    W = -np.linalg.solve(Lam, T(B2) @ P @ B1 + T(D12) @ D11)
+    j_fi = math.sqrt(np.sum(np.einsum("kji,kjl,kli->k", B1, P, B1)) + np.sum(D11**2) - np.sum(np.einsum("kij,kjl,kil->k", Lam, W, W)))
+    assert j_fi <= dof.h2_closed_loop * (1 + 1e-10)
     assert dof.h2_closed_loop <= pof.h2_closed_loop * (1 + 1e-10)
     assert pof.h2_closed_loop <= pof_c.h2_closed_loop * (1 + 1e-8)
     # the two-Riccati prediction equals the closed-loop Lyapunov certificate
