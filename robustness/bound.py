@@ -16,7 +16,9 @@ any given t for :math:`x(t_0) = \rho_0 v_1` (v_1 the leading right singular vect
 grid of P periods from Magnus-6 transition factors of one period
 (:func:`periodic.transition.transition_factors`, rtol = 1e-12), reusing the factors
 period after period, and the norms of S random trajectories from the sphere
-:math:`\|x_0\| = \rho_0` (seeded).
+:math:`\|x_0\| = \rho_0` (seeded).  The trajectories are propagated independently of
+:math:`\Phi`: a vector recursion with its own transition factors on a grid twice as
+fine, so ``max_ratio`` = max ||x(t)|| / rho_bar(t) <= 1 is a genuine check of the bound.
 
 The lemma also states that the T-periodic system is asymptotically stable *if and only
 if* :math:`\bar\rho` is bounded and :math:`\bar\rho(t_1 + T) < \bar\rho(t_1)` for all
@@ -202,7 +204,17 @@ def trajectory_bound(
     # Keep the rounded points inside the ball ||x0|| <= rho0 of the lemma (one ulp inward).
     while np.any(outside := np.linalg.norm(x0, axis=1) > rho0):
         x0[outside] *= np.nextafter(1.0, 0.0)
-    norms = np.linalg.norm(np.einsum("tij,sj->sti", Phi, x0), axis=-1)
+    # The trajectories are propagated independently of Phi: vector recursion on a grid
+    # twice as fine (its own transition factors), sampled at the bound's grid points.
+    fine = transition_factors(closed_loop.A, t0 + T * np.arange(2 * N + 1) / (2 * N), rtol=rtol).factors
+    states = np.empty((P * N + 1, S, n))
+    states[0] = x0
+    x = x0.T.copy()
+    for j in range(2 * P * N):
+        x = fine[j % (2 * N)] @ x
+        if j % 2 == 1:
+            states[(j + 1) // 2] = x.T
+    norms = np.linalg.norm(np.swapaxes(states, 0, 1), axis=-1)
     t = t0 + T * np.arange(P * N + 1) / N
     k = (P - 1) * N + 1
     ratio = rho_bar[N : N + k] / rho_bar[:k]
