@@ -150,12 +150,14 @@ class DiscretePeriodicSystem(_PartitionMixin):
                 arrays[name] = arr
         if "A" not in arrays:
             raise InvalidArgumentError("A", "is required")
-        periods = {a.shape[0] for a in arrays.values() if a.ndim == 3}
-        if len(periods) > 1:
+        periods = {name: a.shape[0] for name, a in arrays.items() if a.ndim == 3}
+        if len(set(periods.values())) > 1:
+            reference = periods.get("A", next(iter(periods.values())))
+            culprit = next(name for name, N_ in periods.items() if N_ != reference)
             raise InvalidArgumentError(
-                "A", f"the periodic matrices disagree on the period N: {sorted(periods)}"
+                culprit, f"has period {periods[culprit]}, but the other matrices have period {reference}"
             )
-        N = periods.pop() if periods else 1
+        N = next(iter(periods.values())) if periods else 1
         if N < 1:
             raise InvalidArgumentError("A", "period N must be at least 1")
         for name, arr in list(arrays.items()):

@@ -299,6 +299,9 @@ def white_noise_responses(
         raise InvalidArgumentError("PLANT", "white-noise responses need a continuous plant with disturbances and controls")
     if not (np.isfinite(intensity) and intensity > 0):
         raise InvalidArgumentError("intensity", f"must be positive, got {intensity}")
+    for name, value in (("--noise-periods", periods), ("steps_per_period", steps_per_period)):
+        if isinstance(value, bool) or int(value) != value or int(value) < 2:
+            raise InvalidArgumentError(name, f"must be an integer >= 2, got {value!r}")
     n, T = plant.n_states, plant.period
     idx = list(outputs.values())
     if not idx or min(idx) < 0 or max(idx) >= n:

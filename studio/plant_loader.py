@@ -62,6 +62,8 @@ def plant_from_arrays(arrays: dict, source: str) -> DiscretePeriodicSystem:
     if unknown:
         raise InvalidArgumentError("PLANT", f"{source}: unknown keys {sorted(unknown)}")
     A = arrays["A"]
+    if np.ndim(A) != 3:
+        raise InvalidArgumentError("A", f"plant files hold arrays of shape (N, rows, cols); got A with shape {np.shape(A)}")
     if not keys & set(_GENERALIZED_KEYS):
         return DiscretePeriodicSystem(A, arrays.get("B"), arrays.get("C"), arrays.get("D"))
     for need in ("B1", "B2", "C1"):
@@ -117,7 +119,7 @@ def load_plant_file(path: Path) -> DiscretePeriodicSystem:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
         except ValueError as exc:
-            if "pickle" in str(exc).lower():
+            if "allow_pickle" in str(exc):
                 raise InvalidArgumentError("PLANT", f"{path}: contains pickled objects; refusing to load them") from None
             raise InvalidArgumentError("PLANT", f"{path}: not a valid .npz file ({exc})") from None
         except (OSError, EOFError) as exc:

@@ -108,3 +108,29 @@ def test_stiff_rotor_blade_design_is_certified():
     res = h2_state_feedback(rotor_blade.system(alpha=0.05))
     assert res.certificate.stable
     assert res.certificate.objective_gap < 1e-8
+
+
+def test_prde_gain_is_optimal_among_nearby_periodic_gains():
+    """A genuinely periodic plant: perturbing K(t) raises the closed-loop H2 norm, and to
+    second order (stationarity), judged by independent closed-loop Lyapunov computations."""
+    from plants import mathieu
+    from periodic.closed_loop import state_feedback_loop
+    from periodic.continuous_lyapunov import continuous_h2_norm
+
+    plant = mathieu.system(a=1.0, q=0.3, damping=0.05)
+    res = h2_state_feedback(plant)
+    K = res.controller["K"]
+    t = np.arange(K.shape[0]) / K.shape[0]
+    direction = np.zeros_like(K)
+    direction[:, 0, 0] = np.cos(2 * np.pi * t)
+    direction[:, 0, 1] = 0.5 + np.sin(4 * np.pi * t)
+
+    def h2_with(eps):
+        gain = TrigonometricInterpolant(K + eps * direction, plant.period)
+        return continuous_h2_norm(state_feedback_loop(plant, gain))
+
+    base = h2_with(0.0)
+    assert base == pytest.approx(res.h2_closed_loop, rel=1e-9)
+    d1, d2 = h2_with(1e-2) - base, h2_with(2e-2) - base
+    assert d1 > 0 and d2 > 0
+    assert d2 / d1 == pytest.approx(4.0, rel=0.1)  # quadratic growth: the gradient vanishes

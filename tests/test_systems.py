@@ -50,7 +50,7 @@ def test_shifted_moves_the_time_origin(rng):
         ({"A": np.zeros((3, 2, 3))}, "A"),  # non-square
         ({"A": np.zeros((3, 2))}, "A"),  # non-square constant
         ({"A": np.zeros((3, 2, 2)), "B": np.zeros((3, 3, 1))}, "B"),
-        ({"A": np.zeros((3, 2, 2)), "B": np.zeros((4, 2, 1))}, "A"),  # period mismatch
+        ({"A": np.zeros((3, 2, 2)), "B": np.zeros((4, 2, 1))}, "B"),  # period mismatch
         ({"A": np.zeros((3, 2, 2)), "C": np.zeros((3, 1, 3))}, "C"),
         ({"A": np.zeros((3, 2, 2)), "B": np.zeros((3, 2, 1)), "D": np.zeros((3, 2, 2))}, "D"),
         ({"A": np.full((3, 2, 2), np.nan)}, "A"),
