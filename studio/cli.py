@@ -93,11 +93,16 @@ def _print_design(r: dict) -> None:
 
 
 def _cmd_design(args) -> int:
-    from studio.design_job import run_design, save_design, split_params
+    from studio.design_job import robust_box, run_design, save_design, split_params
     from studio.plant_loader import load_plant, parse_params
 
     options, plant_params = split_params(parse_params(args.param))
-    system = load_plant(args.plant, plant_params)
+    if args.method == "robust-lmi":
+        centre, corners = robust_box(plant_params)
+        system = load_plant(args.plant, centre)
+        options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
+    else:
+        system = load_plant(args.plant, plant_params)
     result = run_design(system, args.method, options)
     doc = result.to_dict()
     doc["plant"] = args.plant

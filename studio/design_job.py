@@ -2,9 +2,16 @@
 
 Design options given with ``--param`` (the others go to the plant):
 
-* ``constant=true`` -- one static gain for the whole period (``pof``);
+* ``constant=true`` -- one static gain for the whole period (``pof``, ``pof-lmi``);
 * ``steps=N`` -- samples per period when a continuous plant must be discretized
-  (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method.
+  (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method;
+* LMI methods (:mod:`lmi.designs`): ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``,
+  ``form=riccati|dual`` (``lmi``), ``segments=S`` (``lmi-lifted``),
+  ``start=...``, ``max_iter=...`` (``pof-lmi``).
+
+``robust-lmi`` takes the polytope from plant parameters given as ranges,
+``--param alpha=0.8:1.2 --param beta=0.5:2``: the vertices are the plants at all corners
+of the box, and the nominal plant is the one at its centre.
 """
 
 from __future__ import annotations
@@ -16,16 +23,44 @@ import numpy as np
 from periodic import ContinuousPeriodicSystem, InvalidArgumentError
 from periodic.design import DesignResult
 
-__all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "run_design", "save_design", "load_design"]
+__all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "robust_box", "run_design", "save_design", "load_design"]
 
-DESIGN_OPTIONS = {"constant", "steps"}
+DESIGN_OPTIONS = {"constant", "steps", "solver", "form", "segments", "start", "max_iter"}
 
 #: method name -> (needs measurements, discrete only)
 METHODS = {
     "riccati": (False, False),
     "h2-output": (True, True),
     "pof": (True, True),
+    "lmi": (False, False),
+    "lmi-lifted": (False, False),
+    "pof-lmi": (True, False),
+    "robust-lmi": (False, False),
 }
+_LMI = {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
+
+
+def robust_box(plant_params: dict) -> tuple[dict, list[dict]]:
+    """Split ``name=LO:HI`` ranges into the box centre and its corners (parameter dicts)."""
+    import itertools
+
+    ranges, fixed = {}, {}
+    for name, value in plant_params.items():
+        if isinstance(value, str) and value.count(":") == 1:
+            lo, hi = value.split(":")
+            try:
+                ranges[name] = (float(lo), float(hi))
+            except ValueError:
+                raise InvalidArgumentError("--param", f"{name}={value}: expected LO:HI numbers") from None
+            if not ranges[name][0] < ranges[name][1]:
+                raise InvalidArgumentError("--param", f"{name}={value}: need LO < HI")
+        else:
+            fixed[name] = value
+    if not ranges:
+        raise InvalidArgumentError("--param", "robust-lmi needs at least one parameter range, e.g. alpha=0.8:1.2")
+    centre = dict(fixed, **{k: 0.5 * (lo + hi) for k, (lo, hi) in ranges.items()})
+    corners = [dict(fixed, **dict(zip(ranges, combo))) for combo in itertools.product(*ranges.values())]
+    return centre, corners
 
 
 def split_params(params: dict) -> tuple[dict, dict]:
@@ -50,8 +85,15 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
         raise InvalidArgumentError(
             "--method", f"{method} needs measured outputs, but the plant has none (state feedback plant): use riccati"
         )
+    if method in _LMI:
+        from lmi.designs import run_lmi_design
+
+        return run_lmi_design(plant, method, options)
+    lmi_only = set(options) - {"constant", "steps"}
+    if lmi_only:
+        raise InvalidArgumentError("--param", f"{sorted(lmi_only)[0]}=... applies to the LMI methods only")
     if "constant" in options and method != "pof":
-        raise InvalidArgumentError("--param", "constant=... applies to --method pof only")
+        raise InvalidArgumentError("--param", "constant=... applies to --method pof or pof-lmi only")
     if discrete_only and isinstance(plant, ContinuousPeriodicSystem):
         steps = options.get("steps", 28)
         plant = zoh_discretize(plant, steps)

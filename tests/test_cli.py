@@ -199,3 +199,29 @@ def test_identify_command(tmp_path, capsys, rng):
     assert Path(doc["model"]).is_file() and Path(doc["plot"]).is_file()
     code, _, err = run(capsys, "identify", str(tmp_path / "missing.npz"), "--period", "10")
     assert code == 2 and err.startswith("error:")
+
+
+def test_lmi_methods_match_the_riccati_optimum(tmp_path, capsys, rng):
+    """The cyclic and lifted LMI optima equal the periodic Riccati optimum (certified values)."""
+    path = _generalized_plant_file(tmp_path, rng)
+    values = {}
+    for method in ("riccati", "lmi", "lmi-lifted"):
+        code, out, err = run(capsys, "design", str(path), "--method", method, "--json")
+        assert code == 0, err
+        doc = json.loads(out)
+        assert doc["closed_loop"]["stable"] and set(doc["solver"]) >= {"name", "status", "time_s"}
+        values[method] = doc["h2_closed_loop"]
+    assert values["lmi"] == pytest.approx(values["riccati"], rel=1e-6)
+    assert values["lmi-lifted"] == pytest.approx(values["riccati"], rel=1e-6)
+
+
+def test_robust_lmi_box_from_parameter_ranges(capsys):
+    code, out, err = run(
+        capsys, "design", "mathieu", "--method", "robust-lmi",
+        "--param", "q=0.1:0.3", "--param", "damping=0.2", "--param", "steps=8", "--json",
+    )
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["closed_loop"]["stable"]
+    code, _, err = run(capsys, "design", "mathieu", "--method", "robust-lmi", "--param", "q=0.3:0.1")
+    assert code == 2 and "LO < HI" in err

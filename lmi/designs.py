@@ -1,0 +1,147 @@
+"""Entry point of the LMI design methods for the command line (``pstudio design --method``).
+
+:func:`run_lmi_design` dispatches
+
+================ ======================================================================
+``lmi``          H2 state feedback, cyclic LMI: ``form=riccati`` (default; the periodic
+                 Riccati inequality, blocks n + m) or ``form=dual`` (the (X, Y, W) LMIs of
+                 De Souza & Trofino) -- :func:`lmi.state_feedback.lmi_state_feedback`
+``lmi-lifted``   the same through the lifted Riccati-inequality LMI; ``segments=S``
+                 splits the period into S lifted segments (default 1, the whole period)
+``pof-lmi``      static output feedback by convex--concave LMI iterations;
+                 ``constant=true`` for one gain, ``start=auto|pof|state-feedback``,
+                 ``max_iter`` -- :func:`lmi.static_output_feedback.lmi_static_output_feedback`
+``robust-lmi``   H2 guaranteed cost over the polytope ``vertices=[plant_1, ...]`` (passed
+                 by the caller) -- :func:`lmi.robust.robust_state_feedback`
+================ ======================================================================
+
+Common options: ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``; ``steps=N`` samples per
+period for a continuous plant, which is designed on its exact sampled-data (ZOH) plant
+(:func:`lmi.sampled_data.sampled_data_plant`, default N = 28) so that every reported H2
+norm is the continuous-time (mean) H2 norm of the sampled-data loop.
+"""
+
+from __future__ import annotations
+
+from periodic.design import DesignResult
+from periodic.errors import InvalidArgumentError
+from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
+
+from .robust import robust_state_feedback
+from .sampled_data import sampled_data_plant
+from .solvers import check_solver
+from .state_feedback import lmi_state_feedback
+from .static_output_feedback import lmi_static_output_feedback
+
+__all__ = ["LMI_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
+
+#: method -> options it accepts (besides ``solver`` and ``steps``)
+LMI_METHODS = {
+    "lmi": {"form"},
+    "lmi-lifted": {"segments"},
+    "pof-lmi": {"constant", "start", "max_iter"},
+    "robust-lmi": {"vertices"},
+}
+
+DEFAULT_STEPS = 28
+
+
+def _integer(name: str, value) -> int:
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InvalidArgumentError("--param", f"{name} must be an integer, got {value!r}")
+    return value
+
+
+def _boolean(name: str, value) -> bool:
+    if isinstance(value, str) and value.lower() in ("true", "false"):
+        return value.lower() == "true"
+    if not isinstance(value, bool):
+        raise InvalidArgumentError("--param", f"{name} must be true or false, got {value!r}")
+    return value
+
+
+def _discrete(plant, steps):
+    if isinstance(plant, ContinuousPeriodicSystem):
+        return sampled_data_plant(plant, DEFAULT_STEPS if steps is None else steps)
+    if not isinstance(plant, DiscretePeriodicSystem):
+        raise InvalidArgumentError("PLANT", f"must be a periodic system, got {type(plant).__name__}")
+    if steps is not None:
+        raise InvalidArgumentError("--param", "steps=... applies only to continuous plants (samples per period)")
+    return plant
+
+
+def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignResult:
+    """Run an LMI design method on a plant (see the module docstring).
+
+    Parameters
+    ----------
+    plant : DiscretePeriodicSystem or ContinuousPeriodicSystem
+        Generalized plant.  For ``robust-lmi`` it is the nominal plant (its closed loop is
+        the result's certificate).
+    method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
+    options : dict
+        ``--param`` design options (module docstring); ``vertices`` (a list of plants of
+        the same kind as ``plant``) is required for ``robust-lmi``.
+
+    Returns
+    -------
+    DesignResult
+        Certified; ``objective`` is the LMI value, ``certificate.h2`` the closed-loop H2
+        norm.  For a continuous plant ``details["sampled_data"]`` says what is compared.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Unknown method or option, an option of another method, a method that does not
+        apply to the plant (e.g. ``pof-lmi`` without measurements).
+    NumericalError
+        Infeasible or inaccurate LMI, non-stabilizing or uncertified design.
+    """
+    options = dict(options or {})
+    if method not in LMI_METHODS:
+        raise InvalidArgumentError("--method", f"unknown LMI method {method!r} (available: {', '.join(LMI_METHODS)})")
+    allowed = LMI_METHODS[method] | {"solver", "steps"}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise InvalidArgumentError("--param", f"{', '.join(unknown)} not accepted by --method {method} (accepted: {', '.join(sorted(allowed))})")
+    solver = check_solver(str(options.get("solver", "clarabel")))
+    steps = _integer("steps", options["steps"]) if "steps" in options else None
+    if getattr(plant, "ncon", 0) == 0:
+        raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
+    continuous = isinstance(plant, ContinuousPeriodicSystem)
+    d = _discrete(plant, steps)
+    if method == "lmi":
+        result = lmi_state_feedback(d, form=str(options.get("form", "riccati")), solver=solver, method="lmi")
+    elif method == "lmi-lifted":
+        segments = _integer("segments", options.get("segments", 1))
+        result = lmi_state_feedback(d, form="riccati", segments=segments, solver=solver, method="lmi-lifted")
+    elif method == "pof-lmi":
+        if plant.nmeas == 0:
+            raise InvalidArgumentError("--method", "pof-lmi needs measured outputs, but the plant has none (use lmi)")
+        kwargs = {"constant": _boolean("constant", options.get("constant", False)), "solver": solver}
+        if "start" in options:
+            kwargs["start"] = str(options["start"])
+        if "max_iter" in options:
+            kwargs["max_iter"] = _integer("max_iter", options["max_iter"])
+        result = lmi_static_output_feedback(d, **kwargs)
+    else:
+        vertices = options.get("vertices")
+        if not isinstance(vertices, (list, tuple)) or not vertices:
+            raise InvalidArgumentError("--param", "robust-lmi needs vertices=[plant_1, ..., plant_V]")
+        if any(isinstance(v, ContinuousPeriodicSystem) != continuous for v in vertices):
+            raise InvalidArgumentError("vertices", "must all be continuous or all discrete, like the plant")
+        result = robust_state_feedback([_discrete(v, steps) for v in vertices], nominal=d, solver=solver)
+    if continuous:
+        N = d.period
+        result.details["sampled_data"] = {
+            "steps": N,
+            "sample_time": plant.period / N,
+            "compared": (
+                "continuous-time H2 norm (mean convention) of the sampled-data loop: continuous plant, "
+                "zero-order hold, state/measurement sampled at t_k = kT/N; the discrete design plant "
+                "carries the exact intersample weights (Van Loan), so its discrete (sum) H2 norm is that value"
+            ),
+        }
+    return result

@@ -1,0 +1,34 @@
+"""Typed failures of LMI solves (both are :class:`~periodic.errors.NumericalError`: CLI exit 1).
+
+* :class:`InfeasibleLMIError` -- the solver returned a certificate of infeasibility.
+  ``which = "primal"``: the LMIs have no solution (e.g. no common gain for a robust box);
+  ``which = "dual"``: the dual problem is infeasible, i.e. the objective is unbounded
+  below (for the Riccati-inequality LMI of state feedback: the plant is not
+  stabilizable).
+* :class:`InaccurateSolveError` -- the solver stopped without a solution of the requested
+  accuracy (iteration or time limit, numerical breakdown, insufficient progress).  The
+  solver's own status is kept in ``status``.
+"""
+
+from __future__ import annotations
+
+from periodic.errors import NumericalError
+
+__all__ = ["InfeasibleLMIError", "InaccurateSolveError"]
+
+
+class InfeasibleLMIError(NumericalError):
+    """The solver certified infeasibility of the LMI problem (``which``) or of its dual."""
+
+    def __init__(self, message: str, *, which: str, status: str):
+        self.which = which
+        self.status = status
+        super().__init__(f"{message} [{which} infeasible; solver status {status}]")
+
+
+class InaccurateSolveError(NumericalError):
+    """The solver returned without a solution of the requested accuracy."""
+
+    def __init__(self, message: str, *, status: str):
+        self.status = status
+        super().__init__(f"{message} [solver status {status}]")
