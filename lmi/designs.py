@@ -7,7 +7,9 @@
                  Riccati inequality, blocks n + m) or ``form=dual`` (the (X, Y, W) LMIs of
                  De Souza & Trofino) -- :func:`lmi.state_feedback.lmi_state_feedback`
 ``lmi-lifted``   the same through the lifted Riccati-inequality LMI; ``segments=S``
-                 splits the period into S lifted segments (default 1, the whole period)
+                 splits the period into S lifted segments (default 1, the whole period;
+                 for large n a few segments, e.g. 4 for N = 28, are faster and better
+                 conditioned -- ``benchmarks/lmi.py``)
 ``pof-lmi``      static output feedback by convex--concave LMI iterations;
                  ``constant=true`` for one gain, ``start=auto|pof|state-feedback``,
                  ``max_iter`` -- :func:`lmi.static_output_feedback.lmi_static_output_feedback`

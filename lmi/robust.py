@@ -24,15 +24,15 @@ congruence :math:`\operatorname{diag}(I, G_k^{-1}, I)` the LMIs give
 :math:`X^{(i)}_{k^+} \succeq A_{cl}X^{(i)}_kA_{cl}^T + B_1B_1^T` and
 :math:`W^{(i)}_k \succeq C_{cl}X^{(i)}_kC_{cl}^T + D_{11}D_{11}^T` at every vertex, i.e.
 :math:`\|T^{(i)}_{zw}\|_2^2 \le \sum_k\operatorname{tr}W^{(i)}_k \le \gamma` (sum
-convention).  Nominally (V = 1, :math:`G_k = X_k`) the bound is the optimal H2 cost.
-As posed (equivalently, vertex by vertex) the identity borders are eliminated, the
-constant :math:`\sum_k\|D^{(i)}_{11k}\|_F^2` goes into the vertex bound and
-:math:`[C_1\ D_{12}]` is compressed to its triangular factor
-(:func:`lmi.formulations.compressed_output`).  The
+convention).  Nominally (V = 1, :math:`G_k = X_k`) the bound is the optimal H2 cost.  The
 bordered LMIs are affine in the plant data and in :math:`X^{(i)}`, so with
 :math:`X_k(\alpha) = \sum_i\alpha_iX^{(i)}_k` the bound holds on the whole convex hull of
 the vertices for time-invariant :math:`\alpha` (a parameter-dependent Lyapunov function,
-less conservative than a common one).
+less conservative than a common one).  As posed -- equivalently, vertex by vertex -- the
+identity borders are eliminated, the constant :math:`\sum_k\|D^{(i)}_{11k}\|_F^2` goes
+into the vertex bound, and :math:`[C_1\ D_{12}]` is replaced by its triangular factor
+(:func:`lmi.formulations.compressed_output`), which keeps the blocks at sizes 2n and
+:math:`\min(p_z, n+m) + n`.
 
 Caveat for physical boxes: the corners of a box in (mass, damping) map to discrete plants
 through :math:`M^{-1}` and the matrix exponential, so the plants of the box interior are

@@ -12,6 +12,7 @@ import scipy.linalg as sla
 
 from lmi.errors import InfeasibleLMIError
 from lmi.formulations import (
+    compressed_output,
     h2_analysis_lmi,
     lyapunov_stability_lmi,
     segment_maps,
@@ -108,8 +109,6 @@ def test_dual_lmi_is_feasible_at_the_optimal_covariance(rng):
     X = periodic_lyapunov_forward(Acl, plant.B1 @ np.swapaxes(plant.B1, 1, 2))
     lmi = state_feedback_dual_lmi(plant)
     vals = {}
-    from lmi.formulations import compressed_output
-
     Ct, Dt = compressed_output(plant.C1, plant.D12)
     for k in range(5):
         vals[lmi.X[k]] = X[k]
