@@ -55,7 +55,7 @@ from periodic.systems import DiscretePeriodicSystem
 from .errors import InfeasibleLMIError
 from .formulations import check_synthesis_plant, compressed_output
 from .problem import LMI, SDP, Linear, Variable, trace
-from .scaling import balancing_scaling, scale_states
+from .scaling import balancing_and_signal_scaling, scale_signals, scale_states
 from .solvers import check_solver, solve_sdp
 from .state_feedback import CERTIFICATE_RTOL
 
@@ -148,8 +148,10 @@ def robust_state_feedback(
     solver, settings
         See :mod:`lmi.solvers`.
     balance : bool
-        Solve in the state coordinates that balance the nominal plant
-        (:mod:`lmi.scaling`; the same transformation for every vertex).
+        Solve in the state coordinates that balance the nominal plant, with disturbances
+        and performance outputs scaled to unit-size gramians
+        (:func:`lmi.scaling.balancing_and_signal_scaling`; the same transformation for
+        every vertex, undone in every reported cost).
 
     Returns
     -------
@@ -168,8 +170,9 @@ def robust_state_feedback(
     check_solver(solver)
     vertices = _check_vertices(vertices)
     plant = vertices[0] if nominal is None else nominal
-    d = balancing_scaling(plant) if balance else np.ones(plant.n_states)
-    lmi = robust_state_feedback_lmi([scale_states(v, d) for v in vertices])
+    d, s, c = balancing_and_signal_scaling(plant) if balance else (np.ones(plant.n_states), 1.0, 1.0)
+    lmi = robust_state_feedback_lmi([scale_signals(scale_states(v, d), s, c) for v in vertices])
+    unit = (s * c) ** 2  # H2^2 of the scaled problem per H2^2 of the plant
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
@@ -179,12 +182,12 @@ def robust_state_feedback(
             status=exc.status,
         ) from None
     K = np.stack([np.linalg.solve(sol[G].T, sol[L].T).T for G, L in zip(lmi.G, lmi.L)]) / d[None, None, :]
-    gamma = float(sol[lmi.gamma][0, 0])
+    gamma = float(sol[lmi.gamma][0, 0]) / unit
     tol = CERTIFICATE_RTOL[solver]
     rows = []
     for i, (v, Wi) in enumerate(zip(vertices, lmi.W)):
         cert = certify(state_feedback_loop(v, K))
-        vertex_bound = float(sum(np.trace(sol[w]) for w in Wi) + np.sum(v.D11 * v.D11))
+        vertex_bound = float(sum(np.trace(sol[w]) for w in Wi)) / unit + float(np.sum(v.D11 * v.D11))
         if cert.h2**2 > max(vertex_bound, 0.0) * (1 + 2 * tol) + 1e-12:
             raise SelfCheckError(
                 f"vertex {i}: certified H2^2 {cert.h2**2:.8g} exceeds its guaranteed cost {vertex_bound:.8g}"
@@ -208,6 +211,7 @@ def robust_state_feedback(
         "vertices": rows,
         "lmi_bound": "upper (guaranteed cost at every vertex)",
         "state_scaling": [float(x) for x in d],
+        "signal_scaling": {"disturbance": s, "performance": c},
     }
     controller = {"K": K}
     return DesignResult(

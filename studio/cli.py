@@ -90,6 +90,18 @@ def _print_design(r: dict) -> None:
     print(f"H2 open loop   {'unstable' if ol is None else format(ol, '.10g')}")
     print(f"H2 closed loop {r['h2_closed_loop']:.10g}  (certified; design objective {r['objective']})")
     print(f"closed-loop spectral radius {cl['spectral_radius']:.10g} -> {'stable' if cl['stable'] else 'UNSTABLE'}")
+    for row in r["details"].get("vertices", []):
+        print(
+            f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
+            f"spectral radius {row['spectral_radius']:.6g}"
+        )
+    box = r["details"].get("box_check")
+    if box:
+        w = box["worst"]
+        print(
+            f"box grid ({box['points']} points): {'all stable' if box['stable'] else 'UNSTABLE somewhere'}, "
+            f"max spectral radius {box['max_spectral_radius']:.6g}, worst H2 {w['h2']:.8g} at {w['point']}"
+        )
 
 
 def _cmd_design(args) -> int:
@@ -97,13 +109,26 @@ def _cmd_design(args) -> int:
     from studio.plant_loader import load_plant, parse_params
 
     options, plant_params = split_params(parse_params(args.param))
+    box = None
     if args.method == "robust-lmi":
+        if args.box_points != 0 and args.box_points < 2:
+            raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {args.box_points}")
         centre, corners = robust_box(plant_params)
+        box = {k: (min(c[k] for c in corners), max(c[k] for c in corners)) for k in corners[0]}
+        box = {k: v for k, v in box.items() if v[0] < v[1]}
         system = load_plant(args.plant, centre)
         options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
     else:
         system = load_plant(args.plant, plant_params)
     result = run_design(system, args.method, options)
+    if box is not None and args.box_points:
+        from lmi.box_check import check_box
+
+        fixed = {k: v for k, v in centre.items() if k not in box}
+        check = check_box(
+            lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=args.box_points, fixed=fixed
+        )
+        result.details["box_check"] = check.to_dict()
     doc = result.to_dict()
     doc["plant"] = args.plant
     if args.save:
@@ -171,6 +196,10 @@ def _build_parser() -> _Parser:
     p.add_argument("--method", required=True, choices=sorted(METHODS), help="design method")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or design option")
     p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
+    p.add_argument(
+        "--box-points", type=int, default=4, metavar="P",
+        help="robust-lmi: check the gain on a P-point grid per box axis (default 4; 0 = corners only)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=_cmd_design)
 

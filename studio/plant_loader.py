@@ -155,6 +155,14 @@ def _call(func, params: dict, label: str):
             if unknown:
                 known = ", ".join(sig.parameters) or "none"
                 raise InvalidArgumentError("--param", f"{label} has no parameter {unknown[0]!r} (known: {known})")
+        for name, value in params.items():
+            spec = sig.parameters.get(name)
+            numeric = spec is not None and (
+                spec.annotation in (float, int, "float", "int")
+                or (isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool))
+            )
+            if numeric and isinstance(value, bool):
+                raise InvalidArgumentError("--param", f"{label}: {name} must be a number, got {str(value).lower()}")
     try:
         system = func(**params)
     except InvalidArgumentError:

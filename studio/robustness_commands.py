@@ -16,6 +16,7 @@ is the command line's printer (one JSON object with ``--json``, else the human s
 from __future__ import annotations
 
 import inspect
+import math
 import sys
 from pathlib import Path
 
@@ -87,6 +88,22 @@ def _print_sweep(r: dict) -> None:
         print(f"  {f}")
 
 
+def _require(args, checks) -> None:
+    """Cheap option checks before any design or plant is built: (attribute, test, text)."""
+    for attr, ok, text in checks:
+        value = getattr(args, attr)
+        if value is not None and not ok(value):
+            raise InvalidArgumentError("--" + attr.replace("_", "-"), f"{text}, got {value}")
+
+
+def _positive(v) -> bool:
+    return v > 0
+
+
+def _finite_nonnegative(v) -> bool:
+    return math.isfinite(v) and v >= 0
+
+
 def run_sweep_command(args) -> dict:
     """Run ``pstudio sweep`` from parsed arguments; return the JSON document."""
     from robustness.grid import TensorGrid, parse_axis
@@ -94,6 +111,12 @@ def run_sweep_command(args) -> dict:
     from robustness.sweep import SweepSpec, run_sweep
     from studio.plant_loader import parse_params
 
+    _require(args, [
+        ("workers", _positive, "must be a positive number of processes"),
+        ("chunk_size", _positive, "must be a positive number of points"),
+        ("rtol", lambda v: math.isfinite(v) and 0 < v < 1e-2, "must lie in (0, 1e-2)"),
+        ("atol", _finite_nonnegative, "must be finite and >= 0"),
+    ])
     grid = TensorGrid(tuple(parse_axis(g) for g in args.grid))
     params = parse_params(args.param)
     reference = _plant_reference(args.plant)
@@ -176,6 +199,14 @@ def run_bound_command(args) -> dict:
     from robustness.plots import plot_noise_response, plot_trajectory_bound
     from studio.plant_loader import parse_params
 
+    _require(args, [
+        ("periods", lambda v: v >= 2, "must be at least 2"),
+        ("samples", _positive, "must be a positive number of trajectories"),
+        ("rho0", lambda v: math.isfinite(v) and v > 0, "must be finite and > 0"),
+        ("steps_per_period", _positive, "must be at least 1"),
+        ("noise_periods", _positive, "must be a positive number of periods"),
+        ("noise_intensity", lambda v: math.isfinite(v) and v > 0, "must be finite and > 0"),
+    ])
     params = parse_params(args.param)
     plant = _nominal(args, params)
     if not isinstance(plant, ContinuousPeriodicSystem):

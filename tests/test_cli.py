@@ -215,13 +215,92 @@ def test_lmi_methods_match_the_riccati_optimum(tmp_path, capsys, rng):
     assert values["lmi-lifted"] == pytest.approx(values["riccati"], rel=1e-6)
 
 
-def test_robust_lmi_box_from_parameter_ranges(capsys):
+def test_robust_lmi_box_from_parameter_ranges(capsys, tmp_path):
+    from periodic import DiscretePeriodicSystem
+    from periodic.discretize import zoh_discretize
+    from periodic.floquet import floquet
+    from plants import mathieu
+
+    saved = tmp_path / "robust.npz"
     code, out, err = run(
-        capsys, "design", "mathieu", "--method", "robust-lmi",
+        capsys, "design", "mathieu", "--method", "robust-lmi", "--save", str(saved),
         "--param", "q=0.1:0.3", "--param", "damping=0.2", "--param", "steps=8", "--json",
     )
     assert code == 0, err
     doc = json.loads(out)
     assert doc["closed_loop"]["stable"]
+    box = doc["details"]["box_check"]
+    assert box["points"] == 4 and box["axes"]["q"] == pytest.approx([0.1, 0.1 + 0.2 / 3, 0.3 - 0.2 / 3, 0.3])
+    # the grid holds the two corners, whose certified H2 the design reports separately
+    corner_h2 = [row["h2_certified"] for row in doc["details"]["vertices"]]
+    assert box["max_h2"] >= max(corner_h2) * (1 - 1e-9)
+    # the grid's spectral radii recomputed with the plain ZOH discretization (independent of
+    # the sampled-data plant used by the check)
+    with np.load(saved, allow_pickle=False) as data:
+        K = data["K"]
+    rho = [
+        floquet(DiscretePeriodicSystem(z.A + z.B2 @ K)).spectral_radius
+        for z in (zoh_discretize(mathieu.system(q=q, damping=0.2), 8) for q in box["axes"]["q"])
+    ]
+    assert max(rho) == pytest.approx(box["max_spectral_radius"], rel=1e-8)
+    assert box["stable"] == (max(rho) < 1)
     code, _, err = run(capsys, "design", "mathieu", "--method", "robust-lmi", "--param", "q=0.3:0.1")
     assert code == 2 and "LO < HI" in err
+    code, _, err = run(capsys, "design", "mathieu", "--method", "robust-lmi", "--param", "q=0.1:0.3", "--box-points", "1")
+    assert code == 2 and "--box-points" in err
+
+
+def test_lmi_bad_inputs_follow_the_error_contract(tmp_path, capsys, rng):
+    """Non-stabilizable plant -> exit 1 (numerical: the LMI is infeasible); D12 without full
+    column rank -> exit 2 naming D12; an infeasible robust box -> exit 1; one line each."""
+    hidden = _generalized_plant_file(tmp_path, rng, unstable_hidden=True)
+    code, out, err = run(capsys, "design", str(hidden), "--method", "lmi")
+    assert code == 1 and out == "" and "no stabilizing periodic state feedback" in err
+    assert len(err.strip().splitlines()) == 1
+
+    good = _generalized_plant_file(tmp_path, rng)
+    with np.load(good) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["D12"] = np.zeros_like(arrays["D12"])
+    rank = tmp_path / "rank.npz"
+    np.savez(rank, **arrays)
+    code, out, err = run(capsys, "design", str(rank), "--method", "lmi-lifted")
+    assert code == 2 and "D12" in err and len(err.strip().splitlines()) == 1
+
+    # Mathieu with no damping and a huge q range: no common gain at N = 2 samples per period
+    code, out, err = run(
+        capsys, "design", "mathieu", "--method", "robust-lmi",
+        "--param", "q=-40:40", "--param", "a=-30", "--param", "steps=2",
+    )
+    assert code == 1 and "no common periodic gain" in err and len(err.strip().splitlines()) == 1
+
+
+def test_boolean_for_a_numeric_plant_parameter_is_rejected(capsys):
+    """``true`` would otherwise reach the plant as the number 1."""
+    code, out, err = run(capsys, "analyze", "mathieu", "--param", "a=true")
+    assert code == 2 and out == "" and "a must be a number" in err
+    code, out, err = run(capsys, "analyze", "mathieu", "--param", "nope=1")
+    assert code == 2 and "no parameter 'nope'" in err
+
+
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["sweep", "rotor-blade", "--grid", "alpha=0.5:1:3", "--chunk-size", "0"], "--chunk-size"),
+        (["sweep", "rotor-blade", "--grid", "alpha=0.5:1:3", "--workers", "0"], "--workers"),
+        (["sweep", "rotor-blade", "--grid", "alpha=0.5:1:3", "--rtol", "0.5"], "--rtol"),
+        (["bound", "rotor-blade", "--samples", "0"], "--samples"),
+        (["bound", "rotor-blade", "--steps-per-period", "0"], "--steps-per-period"),
+        (["bound", "rotor-blade", "--periods", "1"], "--periods"),
+        (["bound", "rotor-blade", "--noise-intensity", "-1"], "--noise-intensity"),
+    ],
+)
+def test_cheap_robustness_options_are_checked_before_the_nominal_design(capsys, monkeypatch, argv, name):
+    import studio.robustness_commands as rc
+
+    def no_design(*_a, **_k):
+        raise AssertionError("the nominal design ran before the option check")
+
+    monkeypatch.setattr(rc, "_controller", no_design)
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and name in err

@@ -131,3 +131,24 @@ def test_synthesis_inputs_are_validated(rng):
         state_feedback_riccati_lmi(plant, segments=4)
     with pytest.raises(InvalidArgumentError, match="ncon"):
         state_feedback_dual_lmi(DiscretePeriodicSystem(plant.A, plant.B, plant.C, plant.D))
+
+
+def test_signal_scaling_leaves_the_optimal_gain_and_scales_the_cost(rng):
+    """(s, c) scalings of lmi.scaling: Riccati gain unchanged, H2^2 times (c s)^2, and the
+    balanced optimal gramians of the scaled plant have unit mean diagonal (checked with the
+    periodic Riccati and Lyapunov solvers, not with the scaling code)."""
+    from lmi.scaling import balancing_and_signal_scaling, balancing_scaling, scale_signals, scale_states
+
+    plant = generalized(rng, 5, 4, 2, 1, scale=1.1, D11=True)
+    plant = DiscretePeriodicSystem(plant.A, plant.B * 1e-2, plant.C * 30.0, plant.D, ncon=1)  # tiny X, big P
+    d, s, c = balancing_and_signal_scaling(plant)
+    assert np.allclose(d, balancing_scaling(plant))
+    scaled = scale_signals(scale_states(plant, d), s, c)
+    ref, new = h2_state_feedback(plant), h2_state_feedback(scaled)
+    assert np.allclose(new.controller["K"] / d[None, None, :], ref.controller["K"], rtol=1e-8, atol=1e-10)
+    assert new.h2_closed_loop**2 == pytest.approx((c * s) ** 2 * ref.h2_closed_loop**2, rel=1e-9)
+    Acl = scaled.A + scaled.B2 @ new.controller["K"]
+    X = periodic_lyapunov_forward(Acl, scaled.B1 @ np.swapaxes(scaled.B1, 1, 2))
+    idx = np.arange(4)
+    assert np.mean(X[:, idx, idx]) == pytest.approx(1.0, rel=1e-4)  # scaling adds 1e-9 I to B1 B1^T
+    assert np.mean(new.controller["P"][:, idx, idx]) == pytest.approx(1.0, rel=1e-6)

@@ -78,6 +78,23 @@ def test_robust_design_over_the_mass_damping_box():
     assert nominal_opt <= r.h2_closed_loop <= r.objective
 
 
+def test_one_vertex_guaranteed_cost_is_the_riccati_optimum_at_n28():
+    """With one vertex the dilated LMI is exact (G = X): its guaranteed cost must equal the
+    discrete Riccati optimum of the sampled-data plant (independent solver) from above.
+
+    At N = 28 the sampled-data covariance is about 1e-3, so without the disturbance /
+    performance normalization of lmi.scaling the solver's absolute tolerance let the
+    "guarantee" fall 1.0e-6 (relative) below the optimum, and on the four corners of the
+    box alpha in [0.9, 1.1], beta in [0.8, 1.2] a corner exceeded its guarantee by 2.3 %.
+    """
+    sd = sampled_data_plant(rotor_blade.system(), 28)
+    r = robust_state_feedback([sd])
+    optimum = h2_state_feedback(sd).h2_closed_loop
+    assert optimum * (1 - 1e-9) <= r.objective <= optimum * (1 + 1e-6)
+    assert r.h2_closed_loop == pytest.approx(optimum, rel=1e-8)
+    assert r.details["signal_scaling"]["disturbance"] > 1  # the normalization was active
+
+
 def test_infeasible_robust_box_is_a_typed_error():
     """x+ = 2x + b u with b in {-1, +1}: no common gain stabilizes both vertices."""
     def vertex(b):
