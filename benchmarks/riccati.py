@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from periodic.discrete_riccati import periodic_riccati
-from periodic.reduction import product_log_eigenvalues
+from periodic.reduction import pencil_log_eigenvalues
 
 SIZES = [(28, 44, 1), (100, 20, 2)]
 TARGET_VS_CYCLIC = 500.0
@@ -99,7 +99,7 @@ def rel_diff(X, Y):
 
 
 def spectral_radius(A):
-    return float(np.exp(np.max(product_log_eigenvalues(A).real)))
+    return float(np.exp(np.max(pencil_log_eigenvalues(A).real)))
 
 
 def timed_ours(args, repeats: int = 7):

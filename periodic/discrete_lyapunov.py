@@ -66,7 +66,7 @@ import scipy.linalg as sla
 from scipy.linalg import lapack
 
 from .errors import InvalidArgumentError, NumericalError, SelfCheckError
-from .reduction import product_log_eigenvalues
+from .reduction import pencil_log_eigenvalues
 
 __all__ = [
     "periodic_lyapunov_forward",
@@ -211,7 +211,7 @@ def _check_reciprocal(A: np.ndarray) -> None:
     # The orthogonal pencil reduction (no product formed) is accurate enough to detect
     # reciprocal pairs and, at n = 44, N = 28, costs 0.01 s against 0.45 s for the
     # periodic Schur form behind ``floquet``; DPLEs are solved inside optimization loops.
-    logs = product_log_eigenvalues(A)
+    logs = pencil_log_eigenvalues(A)
     with np.errstate(over="ignore", invalid="ignore"):
         gap = np.abs(np.expm1(logs[:, None] + logs[None, :]))
     gap = np.where(np.isnan(gap), np.inf, gap)

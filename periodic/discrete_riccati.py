@@ -51,7 +51,7 @@ from .errors import (
     NumericalError,
     SelfCheckError,
 )
-from .reduction import product_log_eigenvalues, reduce_periodic_pencil
+from .reduction import pencil_log_eigenvalues, reduce_periodic_pencil
 
 __all__ = [
     "SymplecticSplit",
@@ -591,7 +591,7 @@ def _check_definite(H: np.ndarray, label: str) -> None:
 
 
 def _check_stable(Acl: np.ndarray, label: str) -> tuple[np.ndarray, float]:
-    logs = product_log_eigenvalues(Acl)
+    logs = pencil_log_eigenvalues(Acl)
     log_rho = float(np.max(logs.real))
     if not log_rho < 0:
         raise NotStabilizingError(

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["ReducedPencil", "reduce_periodic_pencil", "product_log_eigenvalues"]
+__all__ = ["ReducedPencil", "reduce_periodic_pencil", "pencil_log_eigenvalues"]
 
 
 @dataclass(frozen=True)
@@ -106,8 +106,15 @@ def reduce_periodic_pencil(L, M=None) -> ReducedPencil:
     return ReducedPencil(Lhat, Mhat, log_scale)
 
 
-def product_log_eigenvalues(factors, M=None) -> np.ndarray:
+def pencil_log_eigenvalues(factors, M=None) -> np.ndarray:
     r"""Complex logarithms of the eigenvalues of a periodic product, without forming it.
+
+    Fast path: the product is first collapsed to one pencil (:func:`reduce_periodic_pencil`,
+    batched, also for formal products with ``M``) whose generalized eigenvalues are
+    computed by QZ.  It serves the stability checks inside the Lyapunov and Riccati
+    solvers.  Floquet analysis (:func:`periodic.floquet.floquet`) uses the periodic Schur
+    form instead (:func:`periodic.periodic_schur.periodic_log_eigenvalues`), which works on
+    the factors themselves and is the reference for multipliers of very different sizes.
 
     Parameters
     ----------

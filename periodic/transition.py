@@ -39,7 +39,7 @@ import scipy.linalg as sla
 from .errors import ConvergenceError, InvalidArgumentError
 from .expm import expm_batched
 
-__all__ = ["TransitionFactors", "magnus_factors", "transition_factors"]
+__all__ = ["TransitionFactors", "magnus6_omega", "magnus_factors", "transition_factors"]
 
 _GL = np.array([0.5 - np.sqrt(15.0) / 10.0, 0.5, 0.5 + np.sqrt(15.0) / 10.0])
 
@@ -68,6 +68,27 @@ class TransitionFactors:
 
 def _commutator(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return X @ Y - Y @ X
+
+
+def magnus6_omega(a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
+    r"""The sixth-order Magnus exponent of one step from its moments (batched).
+
+    With the Gauss--Legendre values :math:`F_1, F_2, F_3` of the generator on a step of
+    length h: :math:`\alpha_1 = hF_2`, :math:`\alpha_2 = \tfrac{\sqrt{15}}{3}h(F_3 - F_1)`,
+    :math:`\alpha_3 = \tfrac{10}{3}h(F_3 - 2F_2 + F_1)` and (Blanes, Casas, Oteo & Ros,
+    Phys. Rep. 470, 2009)
+
+    .. math::
+
+        C_1 = [\alpha_1, \alpha_2],\quad C_2 = -\tfrac{1}{60}[\alpha_1, 2\alpha_3 + C_1],\quad
+        \Omega = \alpha_1 + \tfrac{1}{12}\alpha_3
+          + \tfrac{1}{240}[-20\alpha_1 - \alpha_3 + C_1,\ \alpha_2 + C_2],
+
+    so that the step's transition matrix is :math:`e^{\Omega}` to :math:`O(h^7)`.
+    """
+    C1 = _commutator(a1, a2)
+    C2 = -_commutator(a1, 2.0 * a3 + C1) / 60.0
+    return a1 + a3 / 12.0 + _commutator(-20.0 * a1 - a3 + C1, a2 + C2) / 240.0
 
 
 def magnus_factors(F: Callable[[np.ndarray], np.ndarray], grid: np.ndarray, steps: int) -> np.ndarray:
@@ -99,10 +120,7 @@ def magnus_factors(F: Callable[[np.ndarray], np.ndarray], grid: np.ndarray, step
     a1 = hh * F2
     a2 = (np.sqrt(15.0) / 3.0) * hh * (F3 - F1)
     a3 = (10.0 / 3.0) * hh * (F3 - 2.0 * F2 + F1)
-    C1 = _commutator(a1, a2)
-    C2 = -_commutator(a1, 2.0 * a3 + C1) / 60.0
-    omega = a1 + a3 / 12.0 + _commutator(-20.0 * a1 - a3 + C1, a2 + C2) / 240.0
-    E = expm_batched(omega).reshape(K, steps, m, m)
+    E = expm_batched(magnus6_omega(a1, a2, a3)).reshape(K, steps, m, m)
     out = E[:, 0]
     for j in range(1, steps):
         out = E[:, j] @ out

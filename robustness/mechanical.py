@@ -74,6 +74,7 @@ import scipy.linalg as sla
 from periodic.errors import InvalidArgumentError
 from periodic.reduction import reduce_periodic_pencil
 from periodic.systems import MechanicalSystem
+from periodic.transition import magnus6_omega
 
 __all__ = ["MechanicalSpectra", "ScaledMechanicalLoop"]
 
@@ -156,24 +157,9 @@ def _expm_taylor(A: np.ndarray) -> np.ndarray:
     return R
 
 
-def _commutator(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    return X @ Y - Y @ X
-
-
 def _magnus6_exponentials(a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
-    r"""One Magnus-6 step per triple of moments (Blanes, Casas, Oteo & Ros, Phys. Rep. 470, 2009):
-
-    .. math::
-
-        C_1 = [\alpha_1, \alpha_2],\quad C_2 = -\tfrac{1}{60}[\alpha_1, 2\alpha_3 + C_1],\quad
-        \Omega = \alpha_1 + \tfrac{1}{12}\alpha_3
-          + \tfrac{1}{240}[-20\alpha_1 - \alpha_3 + C_1,\ \alpha_2 + C_2],
-
-    returning :math:`e^{\Omega}` for every matrix of the batch.
-    """
-    C1 = _commutator(a1, a2)
-    C2 = -_commutator(a1, 2.0 * a3 + C1) / 60.0
-    omega = a1 + a3 / 12.0 + _commutator(-20.0 * a1 - a3 + C1, a2 + C2) / 240.0
+    r""":math:`e^{\Omega}` of :func:`periodic.transition.magnus6_omega` for every step of the batch."""
+    omega = magnus6_omega(a1, a2, a3)
     n = omega.shape[-1]
     return _expm_taylor(omega.reshape(-1, n, n)).reshape(omega.shape)
 

@@ -27,7 +27,7 @@ from periodic.discrete_riccati import (
     periodic_riccati_filter,
 )
 from periodic.errors import ConvergenceError, InvalidArgumentError, NotStabilizingError
-from periodic.reduction import product_log_eigenvalues
+from periodic.reduction import pencil_log_eigenvalues
 
 
 # -- plants and references ------------------------------------------------------------------
@@ -275,7 +275,7 @@ def test_pencil_matches_textbook_symplectic_pencil_and_closed_loop():
     I, Z = np.broadcast_to(np.eye(3), A.shape), np.zeros(A.shape)
     L = np.block([[Abar, Z], [-Qbar, I]])
     M = np.block([[I, G], [Z, tr(Abar)]])
-    textbook = np.sort(product_log_eigenvalues(L, M).real)
+    textbook = np.sort(pencil_log_eigenvalues(L, M).real)
     sol = periodic_riccati(A, B, Q, R, S)
     assert np.allclose(np.sort(sol.split.log_eigenvalues.real), textbook, atol=1e-9)
     assert np.allclose(
