@@ -6,6 +6,7 @@ Layers (each a module, each importable on its own):
 * :mod:`lmi.formulations` -- periodic Lyapunov / H2 analysis / state-feedback LMIs
   (cyclic, lifted, segmented); :mod:`lmi.robust`, :mod:`lmi.output_feedback`,
   :mod:`lmi.static_output_feedback` -- robust, dynamic and static output feedback;
+  :mod:`lmi.box_check` -- a robust gain checked on a grid of its parameter box;
 * :mod:`lmi.sparse_clarabel`, :mod:`lmi.cvxpy_model`, :mod:`lmi.solvers` -- the solver
   layer (direct sparse Clarabel by default; Clarabel, CVXOPT and SCS through cvxpy);
 * :mod:`lmi.state_feedback`, :mod:`lmi.sampled_data`, :mod:`lmi.scaling`,
@@ -15,6 +16,7 @@ Layers (each a module, each importable on its own):
 Conventions are DESIGN.md's: ``u = K x``, discrete H2 norms summed over the period.
 """
 
+from .box_check import BoxCheck, check_box
 from .designs import run_lmi_design
 from .errors import InaccurateSolveError, InfeasibleLMIError
 from .output_feedback import lmi_output_feedback
@@ -30,6 +32,8 @@ __all__ = [
     "lmi_output_feedback",
     "lmi_static_output_feedback",
     "robust_state_feedback",
+    "check_box",
+    "BoxCheck",
     "sampled_data_plant",
     "solve_sdp",
     "SOLVERS",
