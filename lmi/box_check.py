@@ -26,7 +26,7 @@ from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
 from .sampled_data import sampled_data_plant
 
-__all__ = ["BoxCheck", "check_box"]
+__all__ = ["BoxCheck", "check_box", "check_box_gains"]
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,30 @@ def check_box(
     -------
     BoxCheck
     """
+    return check_box_gains(family, box, {"K": K}, points=points, steps=steps, fixed=fixed)["K"]
+
+
+def check_box_gains(
+    family: Callable[..., object],
+    box: Mapping[str, tuple[float, float]],
+    gains: Mapping[str, np.ndarray],
+    *,
+    points: int = 5,
+    steps: int | None = None,
+    fixed: Mapping | None = None,
+) -> dict[str, BoxCheck]:
+    """:func:`check_box` for several gains of the same shape, each plant built once.
+
+    Returns a dict name -> :class:`BoxCheck` in the order of ``gains``.
+    """
     if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
         raise InvalidArgumentError("points", f"must be an integer >= 2, got {points!r}")
-    K = np.asarray(K, dtype=float)
-    if K.ndim != 3:
-        raise InvalidArgumentError("K", f"must have shape (N, m, n), got {K.shape}")
+    if not gains:
+        raise InvalidArgumentError("gains", "needs at least one gain")
+    Ks = {name: np.asarray(K, dtype=float) for name, K in gains.items()}
+    shapes = {K.shape for K in Ks.values()}
+    if len(shapes) != 1 or any(K.ndim != 3 for K in Ks.values()):
+        raise InvalidArgumentError("K", f"must have one shape (N, m, n), got {sorted(shapes)}")
     if not box:
         raise InvalidArgumentError("box", "needs at least one parameter range")
     axes = {}
@@ -111,10 +130,10 @@ def check_box(
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise InvalidArgumentError("box", f"{name}: need finite LO < HI, got ({lo}, {hi})")
         axes[name] = np.linspace(float(lo), float(hi), int(points))
-    steps = K.shape[0] if steps is None else steps
+    steps = shapes.pop()[0] if steps is None else steps
     shape = tuple(len(v) for v in axes.values())
-    rho = np.empty(shape)
-    h2 = np.empty(shape)
+    rho = {name: np.empty(shape) for name in Ks}
+    h2 = {name: np.empty(shape) for name in Ks}
     for idx in itertools.product(*(range(s) for s in shape)):
         params = dict(fixed or {}, **{name: float(axes[name][i]) for name, i in zip(axes, idx)})
         plant = family(**params)
@@ -122,7 +141,8 @@ def check_box(
             plant = sampled_data_plant(plant, steps)
         if not isinstance(plant, DiscretePeriodicSystem):
             raise InvalidArgumentError("family", f"must return a periodic system, got {type(plant).__name__}")
-        loop = state_feedback_loop(plant, K)
-        rho[idx] = floquet(loop).spectral_radius
-        h2[idx] = float(h2_norm(loop)) if rho[idx] < 1.0 else np.inf
-    return BoxCheck(axes, rho, h2)
+        for name, K in Ks.items():
+            loop = state_feedback_loop(plant, K)
+            rho[name][idx] = floquet(loop).spectral_radius
+            h2[name][idx] = float(h2_norm(loop)) if rho[name][idx] < 1.0 else np.inf
+    return {name: BoxCheck(axes, rho[name], h2[name]) for name in Ks}

@@ -7,7 +7,7 @@ Two results, each against an independent reference:
    same sampled-data plant (must agree) and against the continuous optimum of the periodic
    Riccati differential equation (the gap is the zero-order-hold loss, O(1/N));
 2. the robust guaranteed-cost LMI (``robust-lmi``) over the corners of a mass/damping box,
-   whose gain is then checked on a grid of the box (:func:`lmi.box_check.check_box`) next
+   whose gain is then checked on a grid of the box (:func:`lmi.box_check.check_box_gains`) next
    to the nominal Riccati gain of the same sampled-data plant.
 """
 
@@ -44,7 +44,7 @@ def _convergence(steps, log):
 
 
 def _robust(steps, points, log):
-    from lmi.box_check import check_box
+    from lmi.box_check import check_box_gains
     from lmi.designs import run_lmi_design
     from lmi.sampled_data import sampled_data_plant
     from periodic.h2_design import h2_state_feedback
@@ -57,10 +57,8 @@ def _robust(steps, points, log):
     robust = run_lmi_design(rotor_blade.system(**centre), "robust-lmi", {"steps": steps, "vertices": corners})
     elapsed = time.perf_counter() - t0
     nominal = h2_state_feedback(sampled_data_plant(rotor_blade.system(**centre), steps))
-    checks = {
-        name: check_box(rotor_blade.system, BOX, K, points=points)
-        for name, K in (("robust", robust.controller["K"]), ("nominal", nominal.controller["K"]))
-    }
+    gains = {"robust": robust.controller["K"], "nominal": nominal.controller["K"]}
+    checks = check_box_gains(rotor_blade.system, BOX, gains, points=points)
     return robust, nominal, checks, elapsed
 
 
