@@ -81,10 +81,7 @@ def _figure(continuous, rows, checks, out: Path) -> Path:
     vmin, vmax = float(h.min()), float(h.max())
     for a, (name, c) in zip(ax[1:], checks.items()):
         al, be = c.axes["alpha"], c.axes["beta"]
-        im = a.imshow(
-            np.where(np.isfinite(c.h2), c.h2, np.nan), origin="lower", aspect="auto", vmin=vmin, vmax=vmax,
-            extent=[be[0], be[-1], al[0], al[-1]],
-        )
+        im = a.pcolormesh(be, al, np.where(np.isfinite(c.h2), c.h2, np.nan), shading="nearest", vmin=vmin, vmax=vmax)
         a.set_xlabel("beta (damping scale)")
         a.set_ylabel("alpha (mass scale)")
         a.set_title(f"{name} gain: H2 over the box (max {np.max(c.h2):.4f})", fontsize=9)
