@@ -11,8 +11,15 @@
                  for large n a few segments, e.g. 4 for N = 28, are faster and better
                  conditioned -- ``benchmarks/lmi.py``)
 ``pof-lmi``      static output feedback by convex--concave LMI iterations;
-                 ``constant=true`` for one gain, ``start=auto|pof|state-feedback``,
-                 ``max_iter`` -- :func:`lmi.static_output_feedback.lmi_static_output_feedback`
+                 ``constant=true`` for one gain, ``start=auto|pof|state-feedback`` (or a
+                 gain array, from Python), ``max_iter`` --
+                 :func:`lmi.static_output_feedback.lmi_static_output_feedback`; with
+                 ``vertices=[plant_1, ...]`` (passed by the caller; state dimensions may
+                 differ) one gain with a worst-case guaranteed H2 cost over the plant and
+                 the vertices --
+                 :func:`lmi.static_output_feedback.multimodel_static_output_feedback`;
+                 ``step_order=r`` poses each step on r-state loop-balanced truncations
+                 (large plants), ``time_budget=s`` seconds
 ``robust-lmi``   H2 guaranteed cost over the polytope ``vertices=[plant_1, ...]`` (passed
                  by the caller) -- :func:`lmi.robust.robust_state_feedback`
 ================ ======================================================================
@@ -33,7 +40,7 @@ from .robust import robust_state_feedback
 from .sampled_data import sampled_data_plant
 from .solvers import check_solver
 from .state_feedback import lmi_state_feedback
-from .static_output_feedback import lmi_static_output_feedback
+from .static_output_feedback import multimodel_static_output_feedback
 
 __all__ = ["LMI_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
 
@@ -41,7 +48,7 @@ __all__ = ["LMI_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
 LMI_METHODS = {
     "lmi": {"form"},
     "lmi-lifted": {"segments"},
-    "pof-lmi": {"constant", "start", "max_iter"},
+    "pof-lmi": {"constant", "start", "max_iter", "vertices", "step_order", "time_budget"},
     "robust-lmi": {"vertices"},
 }
 
@@ -54,6 +61,15 @@ def _integer(name: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise InvalidArgumentError("--param", f"{name} must be an integer, got {value!r}")
     return value
+
+
+def _number(name: str, value) -> float:
+    try:
+        if isinstance(value, bool):
+            raise ValueError
+        return float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError("--param", f"{name} must be a number, got {value!r}") from None
 
 
 def _boolean(name: str, value) -> bool:
@@ -85,7 +101,8 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
     options : dict
         ``--param`` design options (module docstring); ``vertices`` (a list of plants of
-        the same kind as ``plant``) is required for ``robust-lmi``.
+        the same kind as ``plant``) is required for ``robust-lmi`` and optional for
+        ``pof-lmi`` (the other models of a multi-model design).
 
     Returns
     -------
@@ -124,10 +141,20 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
             raise InvalidArgumentError("--method", "pof-lmi needs measured outputs, but the plant has none (use lmi)")
         kwargs = {"constant": _boolean("constant", options.get("constant", False)), "solver": solver}
         if "start" in options:
-            kwargs["start"] = str(options["start"])
+            start = options["start"]
+            kwargs["start"] = start if isinstance(start, (list, tuple)) or hasattr(start, "shape") else str(start)
         if "max_iter" in options:
             kwargs["max_iter"] = _integer("max_iter", options["max_iter"])
-        result = lmi_static_output_feedback(d, **kwargs)
+        if "step_order" in options:
+            kwargs["step_order"] = _integer("step_order", options["step_order"])
+        if "time_budget" in options:
+            kwargs["time_budget"] = _number("time_budget", options["time_budget"])
+        vertices = options.get("vertices", [])
+        if not isinstance(vertices, (list, tuple)):
+            raise InvalidArgumentError("vertices", "must be a list of plants [plant_1, ..., plant_V]")
+        if any(isinstance(v, ContinuousPeriodicSystem) != continuous for v in vertices):
+            raise InvalidArgumentError("vertices", "must all be continuous or all discrete, like the plant")
+        result = multimodel_static_output_feedback(d, [_discrete(v, steps) for v in vertices], **kwargs)
     else:
         vertices = options.get("vertices")
         if not isinstance(vertices, (list, tuple)) or not vertices:

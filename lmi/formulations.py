@@ -414,7 +414,7 @@ def state_feedback_riccati_lmi(plant, *, segments: int | None = None) -> StateFe
         the segments (:func:`lmi.state_feedback.gains_from_riccati_lmi`).
     """
     p = check_synthesis_plant(plant)
-    N, n, m, mw = p.period, p.n_states, p.ncon, p.n_disturbances
+    N, n, mw = p.period, p.n_states, p.n_disturbances
     bounds = segment_boundaries(N, N if segments is None else segments)
     S = len(bounds) - 1
     A, B1, B2, C1, D11, D12 = p.A, p.B1, p.B2, p.C1, p.D11, p.D12

@@ -94,7 +94,7 @@ def dynamic_output_feedback_loop(plant: DiscretePeriodicSystem, Ac, Bc, Cc, Dc) 
     """
     if not isinstance(plant, DiscretePeriodicSystem):
         raise InvalidArgumentError("plant", "dynamic output feedback loops are built for discrete plants")
-    N, n, m, p = plant.period, plant.n_states, plant.ncon, plant.nmeas
+    N, m, p = plant.period, plant.ncon, plant.nmeas
     Ac = np.asarray(Ac, dtype=float)
     if Ac.ndim != 3 or Ac.shape[0] != N or Ac.shape[1] != Ac.shape[2]:
         raise InvalidArgumentError("Ac", f"must have shape ({N}, nc, nc), got {Ac.shape}")

@@ -385,7 +385,7 @@ class ContinuousPeriodicSystem(_PartitionMixin):
     def blocks(self) -> dict[str, Callable]:
         """Generalized-plant blocks as callables: B1, B2, C1, C2, D11, D12, D21, D22."""
         w, z = self.n_disturbances, self.n_performance
-        fa, fb, fc, fd = self._fA, self._fB, self._fC, self._fD
+        fb, fc, fd = self._fB, self._fC, self._fD
         return {
             "B1": lambda t: fb(t)[..., :, :w],
             "B2": lambda t: fb(t)[..., :, w:],

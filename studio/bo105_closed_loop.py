@@ -35,7 +35,7 @@ import numpy as np
 
 from plants import bo105 as _bo105
 
-from .bo105_models import BLADE_SHIFT, CONTROL_STEPS, DECIMATION, MEASUREMENTS, SIM_STEPS, sensor_filter
+from .bo105_models import CONTROL_STEPS, DECIMATION, MEASUREMENTS, SIM_STEPS, sensor_filter
 
 __all__ = [
     "blade_phase",

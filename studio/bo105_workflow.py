@@ -30,8 +30,10 @@ functions that do them, and every modelling choice:
    with R tuned (:func:`design_h2`); periodic static output feedback with one constant 1x6
    gain (:func:`periodic.output_feedback.periodic_output_feedback`, seed 000 Sec. 3.3, seed
    001), zero initial gain as in the papers (:func:`design_pof`); an LMI design
-   (:func:`design_lmi`, static output feedback over the design- and validation-level plants
-   together) through :mod:`lmi`.
+   (:func:`design_lmi`: one constant static gain with a worst-case H2 cost over the design-
+   and the validation-level generalized plant, convex--concave LMI steps started at the POF
+   gain; the steps are posed on loop-balanced truncations and accepted on the full plants,
+   see :func:`design_lmi` for why) through :mod:`lmi`.
 5. **Closed loop** (:mod:`studio.bo105_closed_loop`): the four blades of the nonlinear rotor,
    each with its own controller (blade-0 controller time-shifted by N/4 = 7 samples per
    blade), 28/rev sample-and-hold on the 140/rev simulation, the sensor band-pass in the loop,
@@ -120,6 +122,9 @@ class WorkflowConfig:
     validation_order: int = 8
     weights: bm.PlantWeights = field(default_factory=bm.PlantWeights)
     lmi: bool = True
+    lmi_order: int = 10
+    lmi_max_iter: int = 5
+    lmi_time_budget: float = 90.0
     quick: bool = False
 
     @classmethod
@@ -133,6 +138,7 @@ class WorkflowConfig:
             fade_in=1,
             R_grid=(1.0,),
             pof_max_iter=8,
+            lmi_max_iter=1,
             quick=True,
         )
 
@@ -273,30 +279,65 @@ def design_pof(bandpassed, trim_result, config: WorkflowConfig, validation_model
     return Design("POF", ctrl, res, config.R_pof, rho_v)
 
 
-def design_lmi(plant: bm.GeneralizedPlant, validation_plant: bm.GeneralizedPlant, config: WorkflowConfig, log=None):
-    """LMI design the Riccati methods cannot give: one constant static gain over both plants.
+def design_lmi(
+    plant: bm.GeneralizedPlant, validation_plant: bm.GeneralizedPlant, config: WorkflowConfig, log=None, start=None
+):
+    r"""LMI design the Riccati methods cannot give: one constant static gain over both plants.
 
-    Calls ``lmi.designs.run_lmi_design(plant.system, "pof-lmi", {"constant": True,
-    "vertices": [validation_plant.system]})`` -- iterative-LMI static output feedback with a
-    guaranteed H2 cost on the design-level *and* the validation-level generalized plant
-    (same partition, 42/44 states, N = 28, one control, six measurements).  Returns
-    ``(Design or None, status text)``; None when :mod:`lmi.designs` is not available or the
-    method fails (the workflow continues without it).
+    Multi-model static output feedback by convex--concave LMI iterations
+    (:func:`lmi.static_output_feedback.multimodel_static_output_feedback` through
+    ``lmi.designs.run_lmi_design(..., "pof-lmi", {"constant": True, "vertices": [...]})``):
+    each step minimizes the worst-case guaranteed H2 cost over the design-level and the
+    validation-level generalized plant (same partition, 42/44 states, N = 28, one control,
+    six measurements), starting from ``start`` (the POF gain of :func:`design_pof`; computed
+    here when None), or from the projection of the nominal optimal state feedback when the
+    POF gain does not stabilize both plants.
+
+    Size: one exact step at 42/44 states is an SDP with 56 PSD blocks of size about 90 per
+    plant, and Clarabel's KKT system holds a dense svec-by-svec block per PSD cone: such a
+    step exhausted 22 GB here.  So the steps are posed on ``config.lmi_order``-state
+    truncations balanced at the current gain (``step_order``), at most
+    ``config.lmi_max_iter`` of them within ``config.lmi_time_budget`` seconds, and a new
+    gain is accepted only if the certified worst-case H2 norm of the **full** plants
+    (periodic Lyapunov equations) does not increase.  Returns ``(Design or None, status
+    text)``; None when the method fails (the workflow continues without it).
     """
-    try:
-        from lmi.designs import run_lmi_design  # type: ignore
-    except ImportError:
-        return None, "not run: lmi.designs.run_lmi_design is not available in this tree yet"
-    options = {"constant": True, "vertices": [validation_plant.system]}
+    from lmi.designs import run_lmi_design
+    from periodic.errors import InvalidArgumentError, NotStabilizingError, NumericalError
+
+    full = [plant.system, validation_plant.system]
     t0 = time.perf_counter()
+    options = {
+        "constant": True, "vertices": full[1:], "step_order": config.lmi_order, "max_iter": config.lmi_max_iter,
+        "time_budget": config.lmi_time_budget,
+    }
     try:
-        res = run_lmi_design(plant.system, "pof-lmi", options)
-    except Exception as exc:  # the LMI layer reports infeasibility/size problems as exceptions
+        F0 = start if start is not None else periodic_output_feedback(
+            full[0], constant=True, max_iter=config.pof_max_iter).controller["F"]
+        try:
+            res = run_lmi_design(full[0], "pof-lmi", dict(options, start=np.asarray(F0)[0]))
+            used = "POF gain"
+        except NotStabilizingError as exc:
+            _log(log, f"LMI: the POF gain does not stabilize both plants ({exc}); trying the state-feedback projection")
+            res = run_lmi_design(full[0], "pof-lmi", dict(options, start="state-feedback"))
+            used = "projection of the nominal optimal state feedback"
+    except (NumericalError, InvalidArgumentError, MemoryError) as exc:
         return None, f"failed after {time.perf_counter() - t0:.1f} s: {type(exc).__name__}: {exc}"
-    F = np.asarray(res.controller["F"])
-    ctrl = cl.StaticGainController(plant.physical_static_gain(F))
-    _log(log, f"LMI static output feedback: {res.solver.get('status')} in {res.solver.get('time_s', 0):.1f} s")
-    return Design("POF-LMI (robust)", ctrl, res, plant.weights.control_weight), "solved"
+    res.details["start"] = used
+    rows = res.details["models"]
+    accepted = len([h for h in res.details["history"] if not h.get("rejected")]) - 1
+    elapsed = time.perf_counter() - t0
+    h2 = [r["h2_certified"] for r in rows]
+    h2_start = [r["h2_start"] for r in rows]
+    _log(log, f"LMI static output feedback: {accepted} accepted step(s) in {elapsed:.1f} s "
+              f"({res.details['stopped']}); certified H2 {h2[0]:.6g} / {h2[1]:.6g} "
+              f"(start {h2_start[0]:.6g} / {h2_start[1]:.6g})")
+    status = (f"{accepted} accepted convex step(s) (truncated to {config.lmi_order} states, accepted on "
+              f"the full plants) in {elapsed:.1f} s, {res.details['stopped']}; certified H2 on the design / "
+              f"validation-level generalized plant {h2[0]:.5g} / {h2[1]:.5g} (start, {used}: "
+              f"{h2_start[0]:.5g} / {h2_start[1]:.5g})")
+    ctrl = cl.StaticGainController(plant.physical_static_gain(res.controller["F"]))
+    return Design("POF-LMI (robust)", ctrl, res, plant.weights.control_weight), status
 
 
 def closed_loop_step(design: Design | None, trims: dict, config: WorkflowConfig, log=None) -> dict:
@@ -422,7 +463,7 @@ def run_workflow(config: WorkflowConfig = WorkflowConfig(), log=None) -> Workflo
     if config.lmi:
         t = time.perf_counter()
         vplant = plant_step(Gfv, trims["design"], replace(config.weights, control_weight=config.R_pof))
-        lmi_design, lmi_status = design_lmi(plant, vplant, config, log)
+        lmi_design, lmi_status = design_lmi(plant, vplant, config, log, start=pof.result.controller["F"])
         timings["LMI design"] = time.perf_counter() - t
         if lmi_design is not None:
             lmi_design.rho_validation_model = spectral_radius_on(Gfv, lmi_design.controller)
@@ -605,6 +646,26 @@ def report_lines(res: WorkflowResult, files: dict) -> list[str]:
         f"R = {R:g}: rho(validation-level) = {'n/a' if rv is None else f'{rv:.3f}'}, H2 = {h:.4g}" for R, rv, h, _ in res.tuning
     ) + ".", ""]
     L.append(f"LMI design: {res.lmi_status}.")
+    lmi = next((d for d in res.designs if d.result.method == "pof-lmi"), None)
+    if lmi is not None and "models" in lmi.result.details:
+        det = lmi.result.details
+        L += [
+            "",
+            f"Multi-model static output feedback (one constant 1x6 gain for both generalized plants; start: "
+            f"{det.get('start', '')}); certified H2 norms from the periodic Lyapunov equations of the full closed loops "
+            f"(the LMI guaranteed costs hold for the {det.get('step_order', '?')}-state truncations the steps are posed on):",
+            "",
+            "| generalized plant | states | start H2 | POF-LMI H2 | POF-LMI spectral radius |",
+            "|---|---|---|---|---|",
+        ]
+        for row, label in zip(det["models"], ("design-level", "validation-level")):
+            L.append(f"| {label} | {row['n_states']} | {row['h2_start']:.5g} | {row['h2_certified']:.5g} | "
+                     f"{row['spectral_radius']:.4f} |")
+        hist = [h for h in det.get("history", []) if not h.get("rejected")]
+        if hist:
+            L.append("")
+            L.append("Worst-case certified H2 over the accepted steps: "
+                     + " -> ".join(f"{h['h2']:.5g}" for h in hist) + ".")
     L += ["", "### Closed loop: 4/rev hub-load reductions and voltage", ""]
     L += [
         "| model | controller | F_Z | M_X | M_Y | peak voltage (V) | paper (F_Z / M_X / M_Y, voltage) |",

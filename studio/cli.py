@@ -110,7 +110,12 @@ def _cmd_design(args) -> int:
 
     options, plant_params = split_params(parse_params(args.param))
     box = None
-    if args.method == "robust-lmi":
+    ranged = any(isinstance(v, str) and v.count(":") == 1 for v in plant_params.values())
+    if args.method == "pof-lmi" and ranged:
+        centre, corners = robust_box(plant_params)
+        system = load_plant(args.plant, centre)
+        options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
+    elif args.method == "robust-lmi":
         if args.box_points != 0 and args.box_points < 2:
             raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {args.box_points}")
         centre, corners = robust_box(plant_params)

@@ -7,11 +7,12 @@ Design options given with ``--param`` (the others go to the plant):
   (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method;
 * LMI methods (:mod:`lmi.designs`): ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``,
   ``form=riccati|dual`` (``lmi``), ``segments=S`` (``lmi-lifted``),
-  ``start=...``, ``max_iter=...`` (``pof-lmi``).
+  ``start=...``, ``max_iter=...``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``).
 
 ``robust-lmi`` takes the polytope from plant parameters given as ranges,
 ``--param alpha=0.8:1.2 --param beta=0.5:2``: the vertices are the plants at all corners
-of the box, and the nominal plant is the one at its centre.
+of the box, and the nominal plant is the one at its centre.  ``pof-lmi`` with ranges is
+the multi-model static output feedback over the centre and the corners.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from periodic.design import DesignResult
 
 __all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "robust_box", "run_design", "save_design", "load_design"]
 
-DESIGN_OPTIONS = {"constant", "steps", "solver", "form", "segments", "start", "max_iter"}
+DESIGN_OPTIONS = {"constant", "steps", "solver", "form", "segments", "start", "max_iter", "step_order", "time_budget"}
 
 #: method name -> (needs measurements, discrete only)
 METHODS = {

@@ -4,7 +4,6 @@ design certificates, the quick end-to-end run and the notebook."""
 from __future__ import annotations
 
 import io
-import os
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +126,13 @@ def test_every_design_is_certified_on_the_identified_model(quick_run):
     pof = next(d for d in quick_run.designs if d.name == "POF")
     assert pof.controller.F.shape == (bm.CONTROL_STEPS, 1, 6)
     assert np.all(pof.controller.F == pof.controller.F[0])  # one constant 1x6 gain
+    # the LMI design: one constant gain, certified on the design- and validation-level plants
+    lmi = next(d for d in quick_run.designs if d.name == "POF-LMI (robust)")
+    assert np.all(lmi.controller.F == lmi.controller.F[0])
+    rows = lmi.result.details["models"]
+    assert [r["n_states"] for r in rows] == [quick_run.plant.system.n_states, rows[1]["n_states"]]
+    for r in rows:
+        assert r["spectral_radius"] < 1.0 and r["h2_certified"] <= r["h2_start"] * (1 + 1e-9)
 
 
 def test_quick_workflow_report(quick_run, tmp_path):

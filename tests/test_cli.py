@@ -304,3 +304,41 @@ def test_cheap_robustness_options_are_checked_before_the_nominal_design(capsys, 
     monkeypatch.setattr(rc, "_controller", no_design)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and name in err
+
+
+def test_pof_lmi_over_a_parameter_box_is_multi_model(capsys, tmp_path, monkeypatch):
+    """``--method pof-lmi`` with a range: one static gain over the centre and the corners,
+    each model certified (recomputed here from the saved gain)."""
+    module = tmp_path / "box_plants_for_test.py"
+    module.write_text(
+        "import numpy as np\n"
+        "from periodic import DiscretePeriodicSystem\n"
+        "def plant(a: float = 1.0):\n"
+        "    rng = np.random.default_rng(5)\n"
+        "    A = a * 0.35 * rng.standard_normal((3, 3, 3))\n"
+        "    B = np.concatenate([rng.standard_normal((3, 3, 2)), rng.standard_normal((3, 3, 1))], axis=2)\n"
+        "    C = np.concatenate([rng.standard_normal((3, 2, 3)), np.zeros((3, 1, 3)), rng.standard_normal((3, 1, 3))], axis=1)\n"
+        "    D = np.zeros((3, 4, 3)); D[:, 2, 2] = 1.0; D[:, 3, 1] = 0.5\n"
+        "    return DiscretePeriodicSystem(A, B, C, D, ncon=1, nmeas=1)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    saved = tmp_path / "sof.npz"
+    code, out, err = run(
+        capsys, "design", "box_plants_for_test:plant", "--method", "pof-lmi", "--param", "a=0.9:1.1",
+        "--param", "constant=true", "--param", "max_iter=5", "--save", str(saved), "--json",
+    )
+    assert code == 0, err
+    doc = json.loads(out)
+    rows = doc["details"]["models"]
+    assert len(rows) == 3  # centre + 2 corners
+    import importlib
+
+    from periodic.closed_loop import static_output_feedback_loop
+    from periodic.h2 import h2_norm
+
+    make = importlib.import_module("box_plants_for_test").plant
+    with np.load(saved, allow_pickle=False) as data:
+        F = data["F"]
+    for row, a in zip(rows, (1.0, 0.9, 1.1)):
+        assert row["h2_certified"] == pytest.approx(float(h2_norm(static_output_feedback_loop(make(a), F))), rel=1e-8)
+        assert row["h2_certified"] <= row["h2_guaranteed"] * (1 + 1e-6)

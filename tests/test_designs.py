@@ -55,7 +55,7 @@ def test_dynamic_compensator_optimal_and_bounds(rng):
     # (periodic <= constant).  Plain state feedback u = K x is NOT a lower bound: the
     # compensator's feedthrough sees D21 w.  J_FI from the control Riccati solution:
     P = np.roll(sf.controller["P"], -1, axis=0)
-    B1, B2, C1, D11, D12 = plant.B1, plant.B2, plant.C1, plant.D11, plant.D12
+    B1, B2, D11, D12 = plant.B1, plant.B2, plant.D11, plant.D12
     T = lambda M: np.swapaxes(M, -1, -2)
     Lam = T(B2) @ P @ B2 + T(D12) @ D12
     W = -np.linalg.solve(Lam, T(B2) @ P @ B1 + T(D12) @ D11)

@@ -105,7 +105,7 @@ def test_dual_lmi_is_feasible_at_the_optimal_covariance(rng):
     plant = generalized(rng, 5, 3, 2, 1, scale=1.2, D11=True)
     ric = h2_state_feedback(plant)
     K = ric.controller["K"]
-    Acl, Ccl = plant.A + plant.B2 @ K, plant.C1 + plant.D12 @ K
+    Acl = plant.A + plant.B2 @ K
     X = periodic_lyapunov_forward(Acl, plant.B1 @ np.swapaxes(plant.B1, 1, 2))
     lmi = state_feedback_dual_lmi(plant)
     vals = {}
