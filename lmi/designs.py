@@ -90,6 +90,19 @@ def _discrete(plant, steps):
     return plant
 
 
+def _continuous_reference(plant: ContinuousPeriodicSystem, h2: float) -> dict:
+    """The continuous H2 state-feedback optimum (periodic Riccati differential equation,
+    :func:`periodic.h2_design.h2_state_feedback`) and the sampled-data design's excess."""
+    from periodic.errors import NumericalError
+    from periodic.h2_design import h2_state_feedback
+
+    try:
+        optimum = h2_state_feedback(plant).h2_closed_loop
+    except NumericalError as exc:
+        return {"continuous_optimum": None, "continuous_optimum_error": f"{type(exc).__name__}: {exc}"}
+    return {"continuous_optimum": optimum, "excess_over_continuous": h2 / optimum - 1}
+
+
 def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignResult:
     """Run an LMI design method on a plant (see the module docstring).
 
@@ -108,7 +121,10 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     -------
     DesignResult
         Certified; ``objective`` is the LMI value, ``certificate.h2`` the closed-loop H2
-        norm.  For a continuous plant ``details["sampled_data"]`` says what is compared.
+        norm.  For a continuous plant ``details["sampled_data"]`` says what is compared
+        and, for ``lmi``/``lmi-lifted``, holds the continuous optimum of the periodic
+        Riccati differential equation and the relative excess of the sampled-data design
+        (the zero-order-hold loss, O(1/N)).
 
     Raises
     ------
@@ -173,4 +189,6 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
                 "carries the exact intersample weights (Van Loan), so its discrete (sum) H2 norm is that value"
             ),
         }
+        if method in ("lmi", "lmi-lifted"):
+            result.details["sampled_data"].update(_continuous_reference(plant, result.h2_closed_loop))
     return result

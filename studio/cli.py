@@ -95,6 +95,12 @@ def _print_design(r: dict) -> None:
             f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
             f"spectral radius {row['spectral_radius']:.6g}"
         )
+    sd = r["details"].get("sampled_data")
+    if sd:
+        line = f"sampled-data design, N = {sd['steps']} samples per period"
+        if sd.get("continuous_optimum") is not None:
+            line += f"; continuous optimum (PRDE) {sd['continuous_optimum']:.10g}, excess {100 * sd['excess_over_continuous']:+.3f} %"
+        print(line)
     box = r["details"].get("box_check")
     if box:
         w = box["worst"]

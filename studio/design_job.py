@@ -3,6 +3,9 @@
 Design options given with ``--param`` (the others go to the plant):
 
 * ``constant=true`` -- one static gain for the whole period (``pof``, ``pof-lmi``);
+* ``engine=riccati|lmi`` (``h2-output``) -- the two-Riccati compensator (default) or the
+  Scherer--Gahinet dynamic output-feedback LMI (:func:`lmi.output_feedback.lmi_output_feedback`,
+  with ``solver=...``), whose controller recovery can be badly conditioned;
 * ``steps=N`` -- samples per period when a continuous plant must be discretized
   (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method;
 * LMI methods (:mod:`lmi.designs`): ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``,
@@ -26,7 +29,9 @@ from periodic.design import DesignResult
 
 __all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "robust_box", "run_design", "save_design", "load_design"]
 
-DESIGN_OPTIONS = {"constant", "steps", "solver", "form", "segments", "start", "max_iter", "step_order", "time_budget"}
+DESIGN_OPTIONS = {
+    "constant", "steps", "solver", "form", "segments", "start", "max_iter", "step_order", "time_budget", "engine",
+}
 
 #: method name -> (needs measurements, discrete only)
 METHODS = {
@@ -90,6 +95,13 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
         from lmi.designs import run_lmi_design
 
         return run_lmi_design(plant, method, options)
+    options = dict(options)
+    engine = options.pop("engine", "riccati")
+    if engine not in ("riccati", "lmi"):
+        raise InvalidArgumentError("--param", f"engine must be riccati or lmi, got {engine!r}")
+    if engine == "lmi" and method != "h2-output":
+        raise InvalidArgumentError("--param", "engine=lmi applies to --method h2-output only")
+    solver = options.pop("solver", "clarabel") if engine == "lmi" else None
     lmi_only = set(options) - {"constant", "steps"}
     if lmi_only:
         raise InvalidArgumentError("--param", f"{sorted(lmi_only)[0]}=... applies to the LMI methods only")
@@ -103,6 +115,10 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
     if method == "riccati":
         return h2_state_feedback(plant)
     if method == "h2-output":
+        if engine == "lmi":
+            from lmi.output_feedback import lmi_output_feedback
+
+            return lmi_output_feedback(plant, solver=str(solver))
         return h2_output_feedback(plant)
     constant = options.get("constant", False)
     if not isinstance(constant, bool):

@@ -342,3 +342,23 @@ def test_pof_lmi_over_a_parameter_box_is_multi_model(capsys, tmp_path, monkeypat
     for row, a in zip(rows, (1.0, 0.9, 1.1)):
         assert row["h2_certified"] == pytest.approx(float(h2_norm(static_output_feedback_loop(make(a), F))), rel=1e-8)
         assert row["h2_certified"] <= row["h2_guaranteed"] * (1 + 1e-6)
+
+
+def test_h2_output_lmi_engine_equals_the_two_riccati_compensator(tmp_path, capsys, rng):
+    """``--param engine=lmi``: the Scherer--Gahinet LMI through the CLI reaches the
+    two-Riccati optimum (the default engine) to 1e-5."""
+    path = _generalized_plant_file(tmp_path, rng)
+    values = {}
+    for extra in ([], ["--param", "engine=lmi"], ["--param", "engine=lmi", "--param", "solver=cvxopt"]):
+        code, out, err = run(capsys, "design", str(path), "--method", "h2-output", *extra, "--json")
+        assert code == 0, err
+        doc = json.loads(out)
+        values[" ".join(extra)] = (doc["method"], doc["h2_closed_loop"])
+    ref = values[""][1]
+    for key, (method, h2) in values.items():
+        assert h2 == pytest.approx(ref, rel=1e-5), key
+    assert values["--param engine=lmi"][0] == "dof-lmi"
+    code, _, err = run(capsys, "design", str(path), "--method", "pof", "--param", "engine=lmi")
+    assert code == 2 and "engine=lmi applies to --method h2-output" in err
+    code, _, err = run(capsys, "design", str(path), "--method", "h2-output", "--param", "engine=magic")
+    assert code == 2 and "engine must be" in err

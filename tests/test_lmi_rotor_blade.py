@@ -48,6 +48,7 @@ def test_lmi_design_approaches_the_continuous_riccati_optimum(continuous_optimum
         assert r.h2_closed_loop == pytest.approx(sd_riccati, rel=1e-6)  # LMI = discrete Riccati of the same plant
         assert r.details["sampled_data"]["steps"] == N
         gaps[N] = r.h2_closed_loop / continuous_optimum - 1
+        assert r.details["sampled_data"]["excess_over_continuous"] == pytest.approx(gaps[N], rel=1e-9)
     # N: 8 -> 0.47, 16 -> 0.17, 32 -> 0.087 (relative excess over the continuous optimum)
     assert 0 < gaps[32] < gaps[16] < gaps[8]
     assert gaps[32] < 0.1
