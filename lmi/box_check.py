@@ -91,7 +91,8 @@ def check_box(
     points : int
         Grid points per axis (>= 2; the corners are included).
     steps : int, optional
-        Samples per period for a continuous family (default: ``K.shape[0]``).
+        Samples per period for a continuous family (default: ``K.shape[0]``; unused for
+        a discrete family, whose period must be ``K.shape[0]``).
     fixed : mapping, optional
         Further keyword arguments of ``family``.
 
@@ -126,11 +127,16 @@ def check_box_gains(
     if not box:
         raise InvalidArgumentError("box", "needs at least one parameter range")
     axes = {}
-    for name, (lo, hi) in box.items():
+    for name, bounds in box.items():
+        try:
+            lo, hi = (float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError("box", f"{name}: need a pair of numbers (LO, HI), got {bounds!r}") from None
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise InvalidArgumentError("box", f"{name}: need finite LO < HI, got ({lo}, {hi})")
-        axes[name] = np.linspace(float(lo), float(hi), int(points))
-    steps = shapes.pop()[0] if steps is None else steps
+        axes[name] = np.linspace(lo, hi, int(points))
+    K_shape = shapes.pop()
+    steps = K_shape[0] if steps is None else steps
     shape = tuple(len(v) for v in axes.values())
     rho = {name: np.empty(shape) for name in Ks}
     h2 = {name: np.empty(shape) for name in Ks}
@@ -141,6 +147,11 @@ def check_box_gains(
             plant = sampled_data_plant(plant, steps)
         if not isinstance(plant, DiscretePeriodicSystem):
             raise InvalidArgumentError("family", f"must return a periodic system, got {type(plant).__name__}")
+        if plant.period != K_shape[0] or (plant.ncon, plant.n_states) != K_shape[1:]:
+            raise InvalidArgumentError(
+                "family", f"at {params}: plant period {plant.period}, {plant.ncon} controls, {plant.n_states} states "
+                f"do not fit the gain of shape {K_shape}"
+            )
         for name, K in Ks.items():
             loop = state_feedback_loop(plant, K)
             rho[name][idx] = floquet(loop).spectral_radius

@@ -98,9 +98,12 @@ def _continuous_reference(plant: ContinuousPeriodicSystem, h2: float) -> dict:
 
     try:
         optimum = h2_state_feedback(plant).h2_closed_loop
-    except NumericalError as exc:
+    except (NumericalError, InvalidArgumentError) as exc:
+        # e.g. a singular continuous D12: the sampled-data plant can still be designed,
+        # because the intersample cost weights u
         return {"continuous_optimum": None, "continuous_optimum_error": f"{type(exc).__name__}: {exc}"}
-    return {"continuous_optimum": optimum, "excess_over_continuous": h2 / optimum - 1}
+    excess = h2 / optimum - 1 if optimum > 0 else None
+    return {"continuous_optimum": optimum, "excess_over_continuous": excess}
 
 
 def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignResult:
@@ -140,7 +143,8 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     allowed = LMI_METHODS[method] | {"solver", "steps"}
     unknown = sorted(set(options) - allowed)
     if unknown:
-        raise InvalidArgumentError("--param", f"{', '.join(unknown)} not accepted by --method {method} (accepted: {', '.join(sorted(allowed))})")
+        listed = ", ".join(sorted(allowed - {"vertices"}))  # vertices come from parameter ranges, not --param
+        raise InvalidArgumentError("--param", f"{', '.join(unknown)} not accepted by --method {method} (accepted: {listed})")
     solver = check_solver(str(options.get("solver", "clarabel")))
     steps = _integer("steps", options["steps"]) if "steps" in options else None
     if getattr(plant, "ncon", 0) == 0:

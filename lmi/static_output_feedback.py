@@ -59,13 +59,12 @@ import numpy as np
 from periodic.closed_loop import static_output_feedback_loop
 from periodic.design import DesignResult, certify
 from periodic.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
-from periodic.errors import InvalidArgumentError, NotStabilizingError, SelfCheckError
+from periodic.errors import InvalidArgumentError, NotStabilizingError, NumericalError, SelfCheckError
 from periodic.h2 import h2_norm
 from periodic.h2_design import h2_state_feedback
 from periodic.output_feedback import periodic_output_feedback
 from periodic.systems import DiscretePeriodicSystem
 
-from .errors import InaccurateSolveError
 from .problem import LMI, SDP, Linear, Variable, trace
 from .loop_truncation import loop_balanced_truncation
 from .scaling import balancing_scaling, scale_states
@@ -205,8 +204,9 @@ def lmi_static_output_feedback(
     Returns
     -------
     DesignResult
-        Method ``"pof-lmi"``; ``controller["F"]`` (N, m, p); ``objective`` is the last LMI
-        bound; ``details["history"]`` lists per iteration the LMI bound and the certified
+        Method ``"pof-lmi"``; ``controller["F"]`` (N, m, p); ``objective`` is the LMI
+        bound of the last accepted step (the start's certified H2 norm when no step was
+        accepted); ``details["history"]`` lists per iteration the LMI bound and the certified
         H2 norm (non-increasing), ``details["start"]`` the start used and its H2 norm, and
         ``details["stopped"]`` why the iteration ended: ``"converged"``, ``"max_iter"``,
         ``"no decrease"`` (the step was rejected) or the solver failure of a later step (the
@@ -218,10 +218,16 @@ def lmi_static_output_feedback(
 
     Raises
     ------
+    InvalidArgumentError
+        A plant without controls or measurements, a malformed ``start`` (also a
+        non-constant one with ``constant=True``) or ``max_iter``.
     NotStabilizingError
         The given or projected start does not stabilize.
     InfeasibleLMIError, InaccurateSolveError
-        The *first* convex step fails.
+        The *first* convex step fails (a later failure ends the iteration at the last
+        certified gain; ``details["stopped"]`` says why).
+    SelfCheckError
+        The certified H2 norm exceeds the LMI bound.
     """
     return multimodel_static_output_feedback(
         plant, (), constant=constant, start=start, max_iter=max_iter, tol=tol, solver=solver, settings=settings,
@@ -423,7 +429,8 @@ def multimodel_static_output_feedback(
     NotStabilizingError
         The start gain does not stabilize every model (the message names them).
     InfeasibleLMIError, InaccurateSolveError
-        The *first* convex step fails.
+        The *first* convex step fails (a later failure -- solver, truncation or Lyapunov
+        equation -- ends the iteration at the last certified gain; ``details["stopped"]``).
     SelfCheckError
         A model's certified H2 norm exceeds its guaranteed cost.
     """
@@ -433,7 +440,10 @@ def multimodel_static_output_feedback(
         raise InvalidArgumentError("max_iter", f"must be a positive integer, got {max_iter!r}")
     if step_order is not None and (isinstance(step_order, bool) or not isinstance(step_order, (int, np.integer)) or step_order < 1):
         raise InvalidArgumentError("step_order", f"must be a positive integer, got {step_order!r}")
-    if time_budget is not None and not (math.isfinite(time_budget) and time_budget > 0):
+    if time_budget is not None and (
+        isinstance(time_budget, bool) or not isinstance(time_budget, (int, float, np.floating, np.integer))
+        or not (math.isfinite(time_budget) and time_budget > 0)
+    ):
         raise InvalidArgumentError("time_budget", f"must be a positive number of seconds, got {time_budget!r}")
     N, m, py = plant.period, plant.ncon, plant.nmeas
     loops = [_loop_plant(p) for p in models]
@@ -501,22 +511,22 @@ def multimodel_static_output_feedback(
             stopped = f"time budget ({time_budget:g} s)"
             break
         ts = time.perf_counter()
-        if step_order is not None:
-            scaled = step_models(Fb)
-        Pbars = []
-        for ps in scaled:
-            A, _, C, _ = _closed(ps, Fb)
-            CtC = _tr(C) @ C
-            Pbars.append(
-                periodic_lyapunov_reverse(A, CtC + eps * max(1.0, float(np.max(np.abs(CtC)))) * np.eye(ps.n_states))
-            )
-        sdp, Fvars, Wvars, gamma = multimodel_sof_lmi(scaled, Pbars, constant=constant)
         try:
+            if step_order is not None:
+                scaled = step_models(Fb)
+            Pbars = []
+            for ps in scaled:
+                A, _, C, _ = _closed(ps, Fb)
+                CtC = _tr(C) @ C
+                Pbars.append(
+                    periodic_lyapunov_reverse(A, CtC + eps * max(1.0, float(np.max(np.abs(CtC)))) * np.eye(ps.n_states))
+                )
+            sdp, Fvars, Wvars, gamma = multimodel_sof_lmi(scaled, Pbars, constant=constant)
             sol = solve_sdp(sdp, solver, settings=settings)
-        except InaccurateSolveError as exc:
+        except (NumericalError, MemoryError, np.linalg.LinAlgError) as exc:
             if last is None:
                 raise
-            stopped = f"solver failure at step {it}: {exc}"
+            stopped = f"step {it} failed ({type(exc).__name__}: {exc}); the result is the last certified gain"
             break
         Fnew = np.broadcast_to(sol[Fvars[0]], (N, m, py)).copy() if constant else np.stack([sol[f] for f in Fvars])
         Jnew = costs(Fnew)

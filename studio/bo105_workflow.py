@@ -321,7 +321,7 @@ def design_lmi(
             _log(log, f"LMI: the POF gain does not stabilize both plants ({exc}); trying the state-feedback projection")
             res = run_lmi_design(full[0], "pof-lmi", dict(options, start="state-feedback"))
             used = "projection of the nominal optimal state feedback"
-    except (NumericalError, InvalidArgumentError, MemoryError) as exc:
+    except (NumericalError, InvalidArgumentError, MemoryError, np.linalg.LinAlgError) as exc:
         return None, f"failed after {time.perf_counter() - t0:.1f} s: {type(exc).__name__}: {exc}"
     res.details["start"] = used
     rows = res.details["models"]

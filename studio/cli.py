@@ -98,7 +98,7 @@ def _print_design(r: dict) -> None:
     sd = r["details"].get("sampled_data")
     if sd:
         line = f"sampled-data design, N = {sd['steps']} samples per period"
-        if sd.get("continuous_optimum") is not None:
+        if sd.get("excess_over_continuous") is not None:
             line += f"; continuous optimum (PRDE) {sd['continuous_optimum']:.10g}, excess {100 * sd['excess_over_continuous']:+.3f} %"
         print(line)
     box = r["details"].get("box_check")
@@ -116,14 +116,20 @@ def _cmd_design(args) -> int:
 
     options, plant_params = split_params(parse_params(args.param))
     box = None
-    ranged = any(isinstance(v, str) and v.count(":") == 1 for v in plant_params.values())
+    if args.box_points is not None and args.method != "robust-lmi":
+        raise InvalidArgumentError("--box-points", "applies to --method robust-lmi only")
+    points = 4 if args.box_points is None else args.box_points
+    if points != 0 and points < 2:
+        raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {points}")
+    ranged = any(isinstance(v, str) and ":" in v for v in plant_params.values())
+    if ranged and args.method not in ("robust-lmi", "pof-lmi"):
+        name = next(k for k, v in plant_params.items() if isinstance(v, str) and ":" in v)
+        raise InvalidArgumentError("--param", f"{name}={plant_params[name]}: ranges LO:HI apply to robust-lmi and pof-lmi only")
     if args.method == "pof-lmi" and ranged:
         centre, corners = robust_box(plant_params)
         system = load_plant(args.plant, centre)
         options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
     elif args.method == "robust-lmi":
-        if args.box_points != 0 and args.box_points < 2:
-            raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {args.box_points}")
         centre, corners = robust_box(plant_params)
         box = {k: (min(c[k] for c in corners), max(c[k] for c in corners)) for k in corners[0]}
         box = {k: v for k, v in box.items() if v[0] < v[1]}
@@ -132,12 +138,12 @@ def _cmd_design(args) -> int:
     else:
         system = load_plant(args.plant, plant_params)
     result = run_design(system, args.method, options)
-    if box is not None and args.box_points:
+    if box is not None and points:
         from lmi.box_check import check_box
 
         fixed = {k: v for k, v in centre.items() if k not in box}
         check = check_box(
-            lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=args.box_points, fixed=fixed
+            lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=points, fixed=fixed
         )
         result.details["box_check"] = check.to_dict()
     doc = result.to_dict()
@@ -208,7 +214,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or design option")
     p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
     p.add_argument(
-        "--box-points", type=int, default=4, metavar="P",
+        "--box-points", type=int, metavar="P",
         help="robust-lmi: check the gain on a P-point grid per box axis (default 4; 0 = corners only)",
     )
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")

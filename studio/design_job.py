@@ -52,7 +52,9 @@ def robust_box(plant_params: dict) -> tuple[dict, list[dict]]:
 
     ranges, fixed = {}, {}
     for name, value in plant_params.items():
-        if isinstance(value, str) and value.count(":") == 1:
+        if isinstance(value, str) and ":" in value:
+            if value.count(":") != 1:
+                raise InvalidArgumentError("--param", f"{name}={value}: expected one range LO:HI")
             lo, hi = value.split(":")
             try:
                 ranges[name] = (float(lo), float(hi))

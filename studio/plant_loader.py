@@ -15,6 +15,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -143,6 +144,19 @@ def load_plant_file(path: Path) -> DiscretePeriodicSystem:
     return plant_from_arrays(arrays, str(path))
 
 
+def _numeric_parameter(spec: inspect.Parameter) -> bool:
+    """The parameter is annotated int/float (also ``float | None``, string annotations) or
+    has a numeric, non-boolean default."""
+    ann = spec.annotation
+    text = ann if isinstance(ann, str) else getattr(ann, "__name__", None) or str(ann)
+    words = set(re.findall(r"[A-Za-z_]+", text)) if ann is not inspect.Parameter.empty else set()
+    if "bool" in words:
+        return False
+    if words & {"float", "int"}:
+        return True
+    return isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool)
+
+
 def _call(func, params: dict, label: str):
     try:
         sig = inspect.signature(func)
@@ -157,12 +171,8 @@ def _call(func, params: dict, label: str):
                 raise InvalidArgumentError("--param", f"{label} has no parameter {unknown[0]!r} (known: {known})")
         for name, value in params.items():
             spec = sig.parameters.get(name)
-            numeric = spec is not None and (
-                spec.annotation in (float, int, "float", "int")
-                or (isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool))
-            )
-            if numeric and isinstance(value, bool):
-                raise InvalidArgumentError("--param", f"{label}: {name} must be a number, got {str(value).lower()}")
+            if spec is not None and isinstance(value, bool) and _numeric_parameter(spec):
+                raise InvalidArgumentError("--param", f"{label}: {name} must be a number, got a boolean ({value})")
     try:
         system = func(**params)
     except InvalidArgumentError:

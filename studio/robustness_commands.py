@@ -204,9 +204,12 @@ def run_bound_command(args) -> dict:
         ("samples", _positive, "must be a positive number of trajectories"),
         ("rho0", lambda v: math.isfinite(v) and v > 0, "must be finite and > 0"),
         ("steps_per_period", _positive, "must be at least 1"),
-        ("noise_periods", _positive, "must be a positive number of periods"),
-        ("noise_intensity", lambda v: math.isfinite(v) and v > 0, "must be finite and > 0"),
     ])
+    if args.noise:
+        _require(args, [
+            ("noise_periods", lambda v: v >= 2, "must be at least 2"),
+            ("noise_intensity", lambda v: math.isfinite(v) and v > 0, "must be finite and > 0"),
+        ])
     params = parse_params(args.param)
     plant = _nominal(args, params)
     if not isinstance(plant, ContinuousPeriodicSystem):

@@ -130,9 +130,11 @@ def test_every_design_is_certified_on_the_identified_model(quick_run):
     lmi = next(d for d in quick_run.designs if d.name == "POF-LMI (robust)")
     assert np.all(lmi.controller.F == lmi.controller.F[0])
     rows = lmi.result.details["models"]
-    assert [r["n_states"] for r in rows] == [quick_run.plant.system.n_states, rows[1]["n_states"]]
-    for r in rows:
-        assert r["spectral_radius"] < 1.0 and r["h2_certified"] <= r["h2_start"] * (1 + 1e-9)
+    vplant = wf.plant_step(quick_run.bandpassed_validation, quick_run.trims["design"], quick_run.plant.weights)
+    assert [r["n_states"] for r in rows] == [quick_run.plant.system.n_states, vplant.system.n_states]
+    assert all(r["spectral_radius"] < 1.0 for r in rows)
+    # only the worst case over the two plants is guaranteed not to increase
+    assert max(r["h2_certified"] for r in rows) <= max(r["h2_start"] for r in rows) * (1 + 1e-9)
 
 
 def test_quick_workflow_report(quick_run, tmp_path):

@@ -279,6 +279,14 @@ def test_boolean_for_a_numeric_plant_parameter_is_rejected(capsys):
     """``true`` would otherwise reach the plant as the number 1."""
     code, out, err = run(capsys, "analyze", "mathieu", "--param", "a=true")
     assert code == 2 and out == "" and "a must be a number" in err
+    from studio.plant_loader import _numeric_parameter
+    import inspect
+
+    def f(x: "float | None" = None, flag: bool = False, n=3, s="text"):
+        return None
+
+    kinds = {k: _numeric_parameter(p) for k, p in inspect.signature(f).parameters.items()}
+    assert kinds == {"x": True, "flag": False, "n": True, "s": False}
     code, out, err = run(capsys, "analyze", "mathieu", "--param", "nope=1")
     assert code == 2 and "no parameter 'nope'" in err
 
@@ -292,7 +300,8 @@ def test_boolean_for_a_numeric_plant_parameter_is_rejected(capsys):
         (["bound", "rotor-blade", "--samples", "0"], "--samples"),
         (["bound", "rotor-blade", "--steps-per-period", "0"], "--steps-per-period"),
         (["bound", "rotor-blade", "--periods", "1"], "--periods"),
-        (["bound", "rotor-blade", "--noise-intensity", "-1"], "--noise-intensity"),
+        (["bound", "rotor-blade", "--noise", "--noise-intensity", "-1"], "--noise-intensity"),
+        (["bound", "rotor-blade", "--noise", "--noise-periods", "1"], "--noise-periods"),
     ],
 )
 def test_cheap_robustness_options_are_checked_before_the_nominal_design(capsys, monkeypatch, argv, name):
@@ -362,3 +371,12 @@ def test_h2_output_lmi_engine_equals_the_two_riccati_compensator(tmp_path, capsy
     assert code == 2 and "engine=lmi applies to --method h2-output" in err
     code, _, err = run(capsys, "design", str(path), "--method", "h2-output", "--param", "engine=magic")
     assert code == 2 and "engine must be" in err
+
+
+def test_range_and_box_point_misuse_is_a_clear_error(capsys):
+    code, _, err = run(capsys, "design", "mathieu", "--method", "riccati", "--param", "q=0.1:0.3")
+    assert code == 2 and "ranges LO:HI apply to robust-lmi and pof-lmi only" in err
+    code, _, err = run(capsys, "design", "mathieu", "--method", "robust-lmi", "--param", "q=0.1:0.2:0.3")
+    assert code == 2 and "expected one range LO:HI" in err
+    code, _, err = run(capsys, "design", "mathieu", "--method", "riccati", "--box-points", "3")
+    assert code == 2 and "--box-points" in err

@@ -1,4 +1,9 @@
-"""lmi.box_check: a gain checked on a parameter grid, against direct Floquet/H2 computations."""
+"""lmi.box_check: a gain checked on a parameter grid.
+
+The grid bookkeeping is checked against per-point evaluations and a hand-computed unstable
+corner; the continuous (sampled) case against an independent ZOH discretization and a
+monodromy product formed in the test.
+"""
 
 import numpy as np
 import pytest
@@ -44,3 +49,30 @@ def test_bad_arguments_are_named():
         check_box(family, {"a": (1.5, 0.5)}, K)
     with pytest.raises(InvalidArgumentError, match="K"):
         check_box(family, {"a": (0.5, 1.5)}, np.zeros((1, 1)))
+
+
+def test_continuous_family_against_the_plain_zoh_discretization():
+    """A continuous family (Mathieu) is sampled as the design was; the spectral radius is
+    recomputed from zoh_discretize and a monodromy product formed here."""
+    from periodic.discretize import zoh_discretize
+    from plants import mathieu
+
+    K = np.full((6, 1, 2), 0.0)
+    K[:, 0, 1] = -0.4  # velocity feedback
+    check = check_box(mathieu.system, {"q": (0.0, 0.3)}, K, points=3, fixed={"damping": 0.1})
+    for i, q in enumerate(check.axes["q"]):
+        z = zoh_discretize(mathieu.system(q=q, damping=0.1), 6)
+        M = np.eye(2)
+        for k in range(6):
+            M = (z.A[k] + z.B2[k] @ K[k]) @ M
+        assert check.spectral_radius[i] == pytest.approx(max(abs(np.linalg.eigvals(M))), rel=1e-8)
+
+
+def test_malformed_boxes_and_families_are_named():
+    K = np.zeros((2, 1, 1))
+    with pytest.raises(InvalidArgumentError, match="pair of numbers"):
+        check_box(family, {"a": (0.5,)}, K)
+    with pytest.raises(InvalidArgumentError, match="pair of numbers"):
+        check_box(family, {"a": ("x", 1.0)}, K)
+    with pytest.raises(InvalidArgumentError, match="family"):
+        check_box(family, {"a": (0.5, 1.5)}, np.zeros((3, 1, 1)))  # period 3 gain, period 2 plant

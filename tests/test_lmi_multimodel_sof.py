@@ -221,3 +221,33 @@ def test_run_lmi_design_rejects_a_continuous_vertex_for_a_discrete_plant():
     with pytest.raises(InvalidArgumentError, match="continuous") as e:
         run_lmi_design(p, "pof-lmi", {"vertices": [rotor_blade.system()]})
     assert e.value.argument == "vertices"
+
+
+def test_a_later_step_failure_returns_the_last_certified_gain(monkeypatch):
+    """A numerical failure after an accepted step ends the iteration there (the gain is
+    the last accepted one, certified); a failure of the first step is raised."""
+    import lmi.static_output_feedback as sof
+    from lmi.errors import InaccurateSolveError
+    from periodic.errors import NumericalError
+
+    p, q = two_models(2)
+    real = sof.solve_sdp
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] >= 2:
+            raise NumericalError("injected failure")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sof, "solve_sdp", flaky)
+    r = multimodel_static_output_feedback(p, [q], constant=True, start="auto", max_iter=5)
+    assert "step 2 failed" in r.details["stopped"] and "injected failure" in r.details["stopped"]
+    accepted = [h for h in r.details["history"] if not h.get("rejected")]
+    assert len(accepted) == 2  # the start and step 1
+    worst = max(independent_h2(m, r.controller["F"])[1] for m in (p, q))
+    assert worst == pytest.approx(accepted[-1]["h2"], rel=1e-8)
+
+    monkeypatch.setattr(sof, "solve_sdp", lambda *a, **k: (_ for _ in ()).throw(InaccurateSolveError("first", status="injected")))
+    with pytest.raises(InaccurateSolveError):
+        multimodel_static_output_feedback(p, [q], constant=True, start="auto", max_iter=5)

@@ -59,3 +59,22 @@ def test_two_vertex_robust_lmi_clarabel_and_cvxopt_agree():
     for ra, rb in zip(a.details["vertices"], b.details["vertices"]):
         assert ra["h2_certified"] <= ra["h2_guaranteed"] * (1 + 1e-7)
         assert rb["h2_certified"] <= rb["h2_guaranteed"] * (1 + 1e-6)
+
+
+def test_one_vertex_robust_lmi_with_feedthrough_and_bad_scales():
+    """D11 != 0 and badly scaled B1 / C1 (covariance ~1e-4, weights ~1e3): the signal
+    normalization of lmi.scaling must map the guaranteed cost back exactly -- it equals
+    the periodic Riccati optimum (independent solver)."""
+    rng = np.random.default_rng(21)
+    p = plant(rng)
+    B, C, D = p.B.copy(), p.C.copy(), p.D.copy()
+    B[:, :, : p.n_disturbances] *= 1e-2
+    C[:, :2, :] *= 1e3
+    D[:, :2, : p.n_disturbances] = 5.0 * rng.standard_normal((p.period, 2, p.n_disturbances))
+    nz = p.n_performance
+    sf = DiscretePeriodicSystem(p.A, B, C[:, :nz, :], D[:, :nz, :], ncon=p.ncon)
+    assert np.any(sf.D11 != 0)
+    ref = h2_state_feedback(sf).h2_closed_loop
+    r = robust_state_feedback([sf])
+    assert r.objective == pytest.approx(ref, rel=1e-6)
+    assert r.h2_closed_loop == pytest.approx(ref, rel=1e-6)
