@@ -18,7 +18,7 @@ Conventions are DESIGN.md's: ``u = K x``, discrete H2 norms summed over the peri
 
 from .box_check import BoxCheck, check_box
 from .designs import run_lmi_design
-from .errors import InaccurateSolveError, InfeasibleLMIError
+from .errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
 from .output_feedback import lmi_output_feedback
 from .robust import robust_state_feedback
 from .sampled_data import sampled_data_plant
@@ -39,4 +39,5 @@ __all__ = [
     "SOLVERS",
     "InfeasibleLMIError",
     "InaccurateSolveError",
+    "ProblemTooLargeError",
 ]

@@ -8,13 +8,15 @@
 * :class:`InaccurateSolveError` -- the solver stopped without a solution of the requested
   accuracy (iteration or time limit, numerical breakdown, insufficient progress).  The
   solver's own status is kept in ``status``.
+* :class:`ProblemTooLargeError` -- the interior-point solve would not fit in memory
+  (raised before the solver starts; ``estimate_bytes``, ``available_bytes``).
 """
 
 from __future__ import annotations
 
 from periodic.errors import NumericalError
 
-__all__ = ["InfeasibleLMIError", "InaccurateSolveError"]
+__all__ = ["InfeasibleLMIError", "InaccurateSolveError", "ProblemTooLargeError"]
 
 
 class InfeasibleLMIError(NumericalError):
@@ -32,3 +34,12 @@ class InaccurateSolveError(NumericalError):
     def __init__(self, message: str, *, status: str):
         self.status = status
         super().__init__(f"{message} [solver status {status}]")
+
+
+class ProblemTooLargeError(NumericalError):
+    """The estimated memory of an interior-point solve exceeds what the machine has free."""
+
+    def __init__(self, message: str, *, estimate_bytes: float, available_bytes: float):
+        self.estimate_bytes = estimate_bytes
+        self.available_bytes = available_bytes
+        super().__init__(message)

@@ -1,4 +1,4 @@
-"""The solver layer: one call, several back ends, typed failures, reported statistics.
+r"""The solver layer: one call, several back ends, typed failures, reported statistics.
 
 ``solve_sdp(sdp, solver=...)`` with
 
@@ -27,6 +27,16 @@ that compare objectives.  Statuses are mapped to three outcomes:
   whether the primal or the dual problem is infeasible;
 * everything else (iteration/time limits, numerical errors, insufficient progress)
   raises :class:`~lmi.errors.InaccurateSolveError`.
+
+Memory guard: an interior-point method keeps, per PSD cone of svec dimension
+:math:`t = d(d+1)/2`, a dense :math:`t\times t` block of its KKT system.  Measured with
+Clarabel on the lifted state-feedback LMIs, the peak resident memory is about
+:data:`BYTES_PER_KKT_ENTRY` bytes per entry of :math:`\sum_i t_i^2` (1.2 GB at
+:math:`\sum t_i^2` = 1.9e7, 5.2 GB at 9.8e7).  Before an interior-point solve
+(Clarabel, CVXOPT) that estimate is compared with the memory the machine has available,
+and a problem that would not fit raises :class:`~lmi.errors.ProblemTooLargeError`
+naming the largest blocks -- instead of the operating system killing the process.
+``settings={"memory_check": False}`` skips the check.
 """
 
 from __future__ import annotations
@@ -40,10 +50,10 @@ import numpy as np
 
 from periodic.errors import InvalidArgumentError
 
-from .errors import InaccurateSolveError, InfeasibleLMIError
+from .errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
 from .problem import SDP, Variable
 
-__all__ = ["SOLVERS", "OBJECTIVE_RTOL", "SDPSolution", "solve_sdp", "check_solver"]
+__all__ = ["SOLVERS", "OBJECTIVE_RTOL", "SDPSolution", "solve_sdp", "check_solver", "estimated_memory", "check_memory"]
 
 SOLVERS = ("clarabel", "clarabel-cvxpy", "cvxopt", "scs")
 
@@ -139,6 +149,48 @@ def check_solver(solver: str) -> str:
     if solver not in SOLVERS:
         raise InvalidArgumentError("solver", f"unknown solver {solver!r} (available: {', '.join(SOLVERS)})")
     return solver
+
+
+#: Peak resident bytes per entry of sum_i t_i^2 (module docstring; measured: 53-60).
+BYTES_PER_KKT_ENTRY = 64.0
+_BASE_BYTES = 3e8
+
+
+def estimated_memory(sdp: SDP) -> float:
+    """Estimated peak memory (bytes) of an interior-point solve of ``sdp`` (module docstring)."""
+    t = np.array([l.size * (l.size + 1) // 2 for l in sdp.lmis], dtype=float)
+    return _BASE_BYTES + BYTES_PER_KKT_ENTRY * float(np.sum(t * t))
+
+
+def _available_memory() -> float:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    import os
+
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_memory(sdp: SDP, solver: str) -> None:
+    """Raise :class:`~lmi.errors.ProblemTooLargeError` if the solve would not fit in memory."""
+    estimate, available = estimated_memory(sdp), _available_memory()
+    if estimate <= 0.8 * available:
+        return
+    sizes = sorted((l.size for l in sdp.lmis), reverse=True)
+    raise ProblemTooLargeError(
+        f"{sdp.name}: an interior-point solve ({solver}) needs about {estimate / 2**30:.1f} GiB, "
+        f"{available / 2**30:.1f} GiB are available ({len(sizes)} PSD blocks, largest {sizes[:5]}); "
+        "use smaller blocks (e.g. more lifted segments, --param segments=S) or a smaller plant",
+        estimate_bytes=estimate,
+        available_bytes=available,
+    )
 
 
 def _outcome(kind: str | None, raw: str, name: str, sdp: SDP) -> str:
@@ -237,11 +289,15 @@ def solve_sdp(sdp: SDP, solver: str = "clarabel", *, settings: dict | None = Non
     ------
     InfeasibleLMIError, InaccurateSolveError
         See the module docstring.
+    ProblemTooLargeError
+        The interior-point solve would not fit in the available memory.
     InvalidArgumentError
         Unknown solver or setting.
     """
     check_solver(solver)
     settings = dict(settings or {})
+    if settings.pop("memory_check", True) and solver != "scs":
+        check_memory(sdp, solver)
     if solver == "clarabel":
         return _solve_direct(sdp, settings)
     return _solve_cvxpy(sdp, solver, settings)

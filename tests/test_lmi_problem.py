@@ -108,3 +108,40 @@ def test_typed_failures():
         solve_sdp(hard, "mosek")
     with pytest.raises(InvalidArgumentError):
         solve_sdp(hard, settings={"no_such_setting": 1})
+
+
+def test_a_solve_that_would_not_fit_in_memory_is_refused(monkeypatch):
+    """The memory estimate (64 B per entry of sum t_i^2 of the PSD cones) against the
+    available memory; patched small here so that a tiny problem trips it."""
+    import lmi.solvers as solvers
+    from lmi.errors import ProblemTooLargeError
+
+    X = Variable.sym("X", 3)
+    sdp = SDP("small", trace(X), (LMI.from_blocks("l", [[X - np.eye(3)]]),))
+    t = 3 * 4 // 2
+    assert solvers.estimated_memory(sdp) == pytest.approx(solvers._BASE_BYTES + 64.0 * t * t)
+    monkeypatch.setattr(solvers, "_available_memory", lambda: 1e8)
+    with pytest.raises(ProblemTooLargeError, match="segments") as e:
+        solve_sdp(sdp)
+    assert isinstance(e.value, NumericalError) and e.value.estimate_bytes > 0.8e8
+    assert solve_sdp(sdp, "scs").status in ("solved", "almost solved")  # first order: no dense KKT blocks
+    assert solve_sdp(sdp, settings={"memory_check": False}).objective == pytest.approx(3.0, rel=1e-6)
+
+
+def test_the_fully_lifted_lmi_of_a_long_period_is_refused_before_it_runs():
+    """N = 100 lifted over the whole period has blocks of sizes 1..N+n (about 37 GiB of
+    KKT blocks); the estimate alone says so -- nothing is solved here."""
+    from lmi.formulations import state_feedback_riccati_lmi
+    from lmi.solvers import estimated_memory
+    from periodic import DiscretePeriodicSystem
+
+    rng = np.random.default_rng(0)
+    N, n = 100, 4
+    A = 0.5 * rng.standard_normal((N, n, n))
+    B = rng.standard_normal((N, n, 2))
+    C = np.concatenate([rng.standard_normal((N, 2, n)), np.zeros((N, 1, n))], axis=1)
+    D = np.zeros((N, 3, 2))
+    D[:, 2, 1] = 1.0
+    plant = DiscretePeriodicSystem(A, B, C, D, ncon=1)
+    assert estimated_memory(state_feedback_riccati_lmi(plant, segments=1).sdp) > 30 * 2**30
+    assert estimated_memory(state_feedback_riccati_lmi(plant, segments=25).sdp) < 2**30
