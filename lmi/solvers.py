@@ -187,7 +187,8 @@ def check_memory(sdp: SDP, solver: str) -> None:
     raise ProblemTooLargeError(
         f"{sdp.name}: an interior-point solve ({solver}) needs about {estimate / 2**30:.1f} GiB, "
         f"{available / 2**30:.1f} GiB are available ({len(sizes)} PSD blocks, largest {sizes[:5]}); "
-        "use smaller blocks (e.g. more lifted segments, --param segments=S) or a smaller plant",
+        "use smaller blocks (lmi-lifted: more segments, --param segments=S; pof-lmi: steps on "
+        "truncations, --param step_order=r) or a smaller plant",
         estimate_bytes=estimate,
         available_bytes=available,
     )
