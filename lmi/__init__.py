@@ -7,6 +7,7 @@ Layers (each a module, each importable on its own):
   (cyclic, lifted, segmented); :mod:`lmi.robust`, :mod:`lmi.output_feedback`,
   :mod:`lmi.static_output_feedback` -- robust, dynamic and static output feedback;
   :mod:`lmi.box_check` -- a robust gain checked on a grid of its parameter box;
+  :mod:`lmi.constrained` -- H2 state feedback with a control-variance bound;
 * :mod:`lmi.sparse_clarabel`, :mod:`lmi.cvxpy_model`, :mod:`lmi.solvers` -- the solver
   layer (direct sparse Clarabel by default; Clarabel, CVXOPT and SCS through cvxpy);
 * :mod:`lmi.state_feedback`, :mod:`lmi.sampled_data`, :mod:`lmi.scaling`,
@@ -17,6 +18,7 @@ Conventions are DESIGN.md's: ``u = K x``, discrete H2 norms summed over the peri
 """
 
 from .box_check import BoxCheck, check_box
+from .constrained import control_variance_state_feedback
 from .designs import run_lmi_design
 from .errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
 from .output_feedback import lmi_output_feedback
@@ -32,6 +34,7 @@ __all__ = [
     "lmi_output_feedback",
     "lmi_static_output_feedback",
     "robust_state_feedback",
+    "control_variance_state_feedback",
     "check_box",
     "BoxCheck",
     "sampled_data_plant",

@@ -5,7 +5,9 @@
 ================ ======================================================================
 ``lmi``          H2 state feedback, cyclic LMI: ``form=riccati`` (default; the periodic
                  Riccati inequality, blocks n + m) or ``form=dual`` (the (X, Y, W) LMIs of
-                 De Souza & Trofino) -- :func:`lmi.state_feedback.lmi_state_feedback`
+                 De Souza & Trofino) -- :func:`lmi.state_feedback.lmi_state_feedback`;
+                 ``max_control_variance=v`` bounds the mean-square control (``per_step=true``:
+                 at every step) -- :func:`lmi.constrained.control_variance_state_feedback`
 ``lmi-lifted``   the same through the lifted Riccati-inequality LMI; ``segments=S``
                  splits the period into S lifted segments (default 1, the whole period;
                  for large n a few segments, e.g. 4 for N = 28, are faster and better
@@ -36,6 +38,7 @@ from periodic.design import DesignResult
 from periodic.errors import InvalidArgumentError
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
+from .constrained import control_variance_state_feedback
 from .robust import robust_state_feedback
 from .sampled_data import sampled_data_plant
 from .solvers import check_solver
@@ -46,7 +49,7 @@ __all__ = ["LMI_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
 
 #: method -> options it accepts (besides ``solver`` and ``steps``)
 LMI_METHODS = {
-    "lmi": {"form"},
+    "lmi": {"form", "max_control_variance", "per_step"},
     "lmi-lifted": {"segments"},
     "pof-lmi": {"constant", "start", "max_iter", "vertices", "step_order", "time_budget"},
     "robust-lmi": {"vertices"},
@@ -151,7 +154,16 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
         raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
     continuous = isinstance(plant, ContinuousPeriodicSystem)
     d = _discrete(plant, steps)
-    if method == "lmi":
+    if method == "lmi" and "max_control_variance" in options:
+        if options.get("form", "dual") != "dual":
+            raise InvalidArgumentError("--param", "max_control_variance=... needs form=dual (the (X, Y, W) LMIs)")
+        result = control_variance_state_feedback(
+            d, _number("max_control_variance", options["max_control_variance"]),
+            per_step=_boolean("per_step", options.get("per_step", False)), solver=solver,
+        )
+    elif method == "lmi":
+        if "per_step" in options:
+            raise InvalidArgumentError("--param", "per_step=... applies with max_control_variance=... only")
         result = lmi_state_feedback(d, form=str(options.get("form", "riccati")), solver=solver, method="lmi")
     elif method == "lmi-lifted":
         segments = _integer("segments", options.get("segments", 1))
@@ -193,6 +205,6 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
                 "carries the exact intersample weights (Van Loan), so its discrete (sum) H2 norm is that value"
             ),
         }
-        if method in ("lmi", "lmi-lifted"):
+        if method in ("lmi", "lmi-lifted") and "max_control_variance" not in options:
             result.details["sampled_data"].update(_continuous_reference(plant, result.h2_closed_loop))
     return result

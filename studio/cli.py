@@ -95,6 +95,11 @@ def _print_design(r: dict) -> None:
             f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
             f"spectral radius {row['spectral_radius']:.6g}"
         )
+    cv = r["details"].get("control_variance")
+    if cv:
+        kind = "max over steps" if cv["per_step"] else "mean over the period"
+        value = max(cv["certified_per_step"]) if cv["per_step"] else cv["certified_mean"]
+        print(f"control variance ({kind}) {value:.8g} <= bound {cv['bound']:.8g}{' (active)' if cv['active'] else ''}")
     sd = r["details"].get("sampled_data")
     if sd:
         line = f"sampled-data design, N = {sd['steps']} samples per period"

@@ -9,7 +9,8 @@ Design options given with ``--param`` (the others go to the plant):
 * ``steps=N`` -- samples per period when a continuous plant must be discretized
   (exact ZOH, :func:`periodic.discretize.zoh_discretize`) for a discrete-only method;
 * LMI methods (:mod:`lmi.designs`): ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``,
-  ``form=riccati|dual`` (``lmi``), ``segments=S`` (``lmi-lifted``),
+  ``form=riccati|dual``, ``max_control_variance=v``, ``per_step=true`` (``lmi``),
+  ``segments=S`` (``lmi-lifted``),
   ``start=...``, ``max_iter=...``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``).
 
 ``robust-lmi`` takes the polytope from plant parameters given as ranges,
@@ -31,6 +32,7 @@ __all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "robust_box", "run_desig
 
 DESIGN_OPTIONS = {
     "constant", "steps", "solver", "form", "segments", "start", "max_iter", "step_order", "time_budget", "engine",
+    "max_control_variance", "per_step",
 }
 
 #: method name -> (needs measurements, discrete only)

@@ -1,12 +1,14 @@
 """The LMI section of the demo report: the rotor blade designed by LMI, nominal and robust.
 
-Two results, each against an independent reference:
+Three results, each against an independent reference or certificate:
 
 1. the sampled-data H2 state-feedback LMI (:func:`lmi.designs.run_lmi_design`, method
    ``lmi``) at N samples per period against the discrete periodic Riccati solution of the
    same sampled-data plant (must agree) and against the continuous optimum of the periodic
    Riccati differential equation (the gap is the zero-order-hold loss, O(1/N));
-2. the robust guaranteed-cost LMI (``robust-lmi``) over the corners of a mass/damping box,
+2. the variance-bounded LMI (half the H2-optimal gain's mean-square control), which the
+   Riccati equation cannot pose;
+3. the robust guaranteed-cost LMI (``robust-lmi``) over the corners of a mass/damping box,
    whose gain is then checked on a grid of the box (:func:`lmi.box_check.check_box_gains`) next
    to the nominal Riccati gain of the same sampled-data plant.
 """
@@ -62,6 +64,22 @@ def _robust(steps, points, log):
     return robust, nominal, checks, elapsed
 
 
+def _variance_bounded(steps, log):
+    from lmi.constrained import control_covariance
+    from lmi.designs import run_lmi_design
+    from lmi.sampled_data import sampled_data_plant
+    from periodic.h2_design import h2_state_feedback
+    from plants import rotor_blade
+
+    print(f"[demo] rotor-blade H2 state feedback with half the control variance, N = {steps}", file=log)
+    sd = sampled_data_plant(rotor_blade.system(), steps)
+    free = h2_state_feedback(sd)
+    v0 = float(np.mean(np.trace(control_covariance(sd, free.controller["K"]), axis1=1, axis2=2)))
+    t0 = time.perf_counter()
+    bounded = run_lmi_design(rotor_blade.system(), "lmi", {"steps": steps, "max_control_variance": 0.5 * v0})
+    return free.h2_closed_loop, v0, bounded, time.perf_counter() - t0
+
+
 def _figure(continuous, rows, checks, out: Path) -> Path:
     import matplotlib
 
@@ -102,6 +120,8 @@ def lmi_report_section(out: Path, log: TextIO, *, quick: bool = False) -> list[s
     robust_steps, points = (2, 3) if quick else (8, 5)
     continuous, rows = _convergence(steps, log)
     robust, nominal, checks, t_robust = _robust(robust_steps, points, log)
+    var_steps = 4 if quick else 16
+    h2_free, v0, bounded, t_var = _variance_bounded(var_steps, log)
     figure = _figure(continuous, rows, checks, out)
     lines = [
         "## 4. Rotor-blade LMI designs (sampled data)",
@@ -148,6 +168,16 @@ def lmi_report_section(out: Path, log: TextIO, *, quick: bool = False) -> list[s
         "interior is the grid check's result.",
         "",
         f"![LMI designs]({figure.name})",
+        "",
+        f"An extra constraint the Riccati equation cannot take: the same sampled-data design (N = {var_steps}) "
+        "with the mean-square control over the period bounded to half of what the H2-optimal gain uses "
+        "(`--param max_control_variance=...`; certified from the closed-loop covariance):",
+        "",
+        "| design | mean-square control | H2 (certified) |",
+        "|---|---|---|",
+        f"| H2 optimal (Riccati) | {v0:.6g} | {h2_free:.6f} |",
+        f"| variance-bounded LMI ({t_var:.0f} s) | {bounded.details['control_variance']['certified_mean']:.6g} "
+        f"(bound {0.5 * v0:.6g}) | {bounded.h2_closed_loop:.6f} |",
         "",
     ]
     return lines

@@ -380,3 +380,21 @@ def test_range_and_box_point_misuse_is_a_clear_error(capsys):
     assert code == 2 and "expected one range LO:HI" in err
     code, _, err = run(capsys, "design", "mathieu", "--method", "riccati", "--box-points", "3")
     assert code == 2 and "--box-points" in err
+
+
+def test_lmi_control_variance_bound_through_the_cli(tmp_path, capsys, rng):
+    path = _generalized_plant_file(tmp_path, rng)
+    code, out, err = run(capsys, "design", str(path), "--method", "riccati", "--json")
+    ref = json.loads(out)["h2_closed_loop"]
+    code, out, err = run(capsys, "design", str(path), "--method", "lmi", "--param", "max_control_variance=1e9", "--json")
+    assert code == 0, err
+    loose = json.loads(out)
+    assert loose["h2_closed_loop"] == pytest.approx(ref, rel=1e-6)
+    v0 = loose["details"]["control_variance"]["certified_mean"]
+    code, out, err = run(capsys, "design", str(path), "--method", "lmi", "--param", f"max_control_variance={v0 / 2}", "--json")
+    tight = json.loads(out)["details"]["control_variance"]
+    assert tight["active"] and tight["certified_mean"] <= v0 / 2 * (1 + 1e-5)
+    code, _, err = run(capsys, "design", str(path), "--method", "lmi", "--param", "max_control_variance=1", "--param", "form=riccati")
+    assert code == 2 and "form=dual" in err
+    code, _, err = run(capsys, "design", str(path), "--method", "lmi", "--param", "per_step=true")
+    assert code == 2 and "per_step" in err

@@ -43,3 +43,6 @@ def test_quick_lmi_section(tmp_path):
     worst = float(re.match(r"([\d.]+)", grid[0][3]).group(1))
     assert worst >= max(float(r[1]) for r in corners) * (1 - 1e-6)  # corners are grid points
     assert "rotor-blade robust LMI" in log.getvalue()
+    var = _table(lines, "| design | mean-square control")
+    (v0, h_free), (v1, h_bounded) = [(float(r[1].split()[0]), float(r[2])) for r in var]
+    assert v1 <= 0.5 * v0 * (1 + 1e-5) and h_bounded > h_free
