@@ -50,15 +50,9 @@ def test_loose_bound_gives_the_unconstrained_optimum():
     assert not r.details["control_variance"]["active"]
 
 
-def test_active_mean_bound_equals_the_lagrangian_riccati_design():
-    p = plant()
-    v0 = mean_variance(p, h2_state_feedback(p).controller["K"])
-    bound = 0.5 * v0
-    r = control_variance_state_feedback(p, bound)
-    K = r.controller["K"]
-    assert mean_variance(p, K) == pytest.approx(bound, rel=1e-5)  # active, certified here
-    assert r.details["control_variance"]["active"]
-    lo, hi = 0.0, 1.0
+def lagrangian_h2(p, bound):
+    """H2 of the Riccati design for |z|^2 + lambda |u|^2 with the bound active (bisection)."""
+    lo, hi = 0.0, 1e-6
     while mean_variance(p, h2_state_feedback(weighted(p, hi)).controller["K"]) > bound:
         hi *= 4
     for _ in range(60):
@@ -67,9 +61,33 @@ def test_active_mean_bound_equals_the_lagrangian_riccati_design():
             lo = mid
         else:
             hi = mid
-    K_lag = h2_state_feedback(weighted(p, hi)).controller["K"]
-    closed = DiscretePeriodicSystem(p.A + p.B2 @ K_lag, p.B1, p.C1 + p.D12 @ K_lag, p.D11)
-    assert r.h2_closed_loop == pytest.approx(float(h2_norm(closed)), rel=1e-5)
+    K = h2_state_feedback(weighted(p, hi)).controller["K"]
+    return float(h2_norm(DiscretePeriodicSystem(p.A + p.B2 @ K, p.B1, p.C1 + p.D12 @ K, p.D11)))
+
+
+def test_rotor_blade_sampled_data_bound_equals_the_lagrangian_design():
+    """The rotor blade at N = 16 (variance ~1e3 per unit noise, covariance ~1e-3): before the
+    control channel was scaled to a unit bound, Clarabel stopped "solved" at a gain 1.8 %
+    worse than this optimum, with the bound not active."""
+    from lmi.sampled_data import sampled_data_plant
+    from plants import rotor_blade
+
+    p = sampled_data_plant(rotor_blade.system(), 16)
+    bound = 0.5 * mean_variance(p, h2_state_feedback(p).controller["K"])
+    r = control_variance_state_feedback(p, bound)
+    assert mean_variance(p, r.controller["K"]) == pytest.approx(bound, rel=1e-5)
+    assert r.h2_closed_loop == pytest.approx(lagrangian_h2(p, bound), rel=1e-5)
+
+
+def test_active_mean_bound_equals_the_lagrangian_riccati_design():
+    p = plant()
+    v0 = mean_variance(p, h2_state_feedback(p).controller["K"])
+    bound = 0.5 * v0
+    r = control_variance_state_feedback(p, bound)
+    K = r.controller["K"]
+    assert mean_variance(p, K) == pytest.approx(bound, rel=1e-5)  # active, certified here
+    assert r.details["control_variance"]["active"]
+    assert r.h2_closed_loop == pytest.approx(lagrangian_h2(p, bound), rel=1e-5)
     assert r.h2_closed_loop > h2_state_feedback(p).h2_closed_loop
 
 
