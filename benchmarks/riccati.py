@@ -35,7 +35,9 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
+from periodic import DiscretePeriodicSystem
 from periodic.discrete_riccati import periodic_riccati
+from periodic.lifting import cyclic_reformulation
 from periodic.reduction import pencil_log_eigenvalues
 
 SIZES = [(28, 44, 1), (100, 20, 2)]
@@ -75,19 +77,11 @@ def residuals(A, B, Q, R, S, P):
     return np.linalg.norm(res, axis=(1, 2)) / scale
 
 
-def cyclic(X):
-    N, r, c = X.shape
-    Z = np.zeros((N * r, N * c))
-    for j in range(N):
-        i = (j + 1) % N
-        Z[i * r : (i + 1) * r, j * c : (j + 1) * c] = X[j]
-    return Z
-
-
 def lifted_cyclic_dare(A, B, Q, R, S):
     N, n, _ = A.shape
+    cyc = cyclic_reformulation(DiscretePeriodicSystem(A, B))
     t = time.perf_counter()
-    X = sla.solve_discrete_are(cyclic(A), cyclic(B), sla.block_diag(*Q), sla.block_diag(*R), s=sla.block_diag(*S))
+    X = sla.solve_discrete_are(cyc.A, cyc.B, sla.block_diag(*Q), sla.block_diag(*R), s=sla.block_diag(*S))
     elapsed = time.perf_counter() - t
     P = np.stack([X[k * n : (k + 1) * n, k * n : (k + 1) * n] for k in range(N)])
     off_diagonal = np.linalg.norm(X - sla.block_diag(*P)) / np.linalg.norm(X)

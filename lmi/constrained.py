@@ -94,15 +94,6 @@ def control_variance_lmi(plant, bound: float, *, per_step: bool = False) -> Cont
     return ControlVarianceLMI(sdp, base.X, base.Y, base.W, U)
 
 
-def _scale_controls(plant: DiscretePeriodicSystem, r: float) -> DiscretePeriodicSystem:
-    """u = r u~: :math:`B_2 \to rB_2`, :math:`D_{12} \to rD_{12}` (the gain of u~ is K/r)."""
-    nw = plant.n_disturbances
-    B, D = plant.B.copy(), plant.D.copy()
-    B[:, :, nw:] *= r
-    D[:, :, nw:] *= r
-    return DiscretePeriodicSystem(plant.A, B, plant.C, D, ncon=plant.ncon, nmeas=plant.nmeas)
-
-
 def control_covariance(plant: DiscretePeriodicSystem, K: np.ndarray) -> np.ndarray:
     """:math:`E[u_ku_k^T] = K_k\\Sigma_kK_k^T`, shape (N, m, m), from the closed-loop Lyapunov equation."""
     Acl = plant.A + plant.B2 @ K
@@ -156,19 +147,14 @@ def control_variance_state_feedback(
     if not isinstance(plant, DiscretePeriodicSystem):
         raise InvalidArgumentError("plant", f"must be a DiscretePeriodicSystem, got {type(plant).__name__}")
     d, s, c = balancing_and_signal_scaling(plant) if balance else (np.ones(plant.n_states), 1.0, 1.0)
-    scaled = scale_signals(scale_states(plant, d), s, c)
     # U scales like X (s^2); the control u = r u~ with r^2 = bound s^2 puts the bound at 1
     r = math.sqrt(bound) * s if balance else 1.0
-    scaled = _scale_controls(scaled, r)
+    scaled = scale_signals(scale_states(plant, d), s, c, r)
     lmi = control_variance_lmi(scaled, bound * s * s / r**2, per_step=per_step)
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
-        raise InfeasibleLMIError(
-            f"no stabilizing periodic state feedback with control variance <= {bound:.6g}: {exc.args[0]}",
-            which=exc.which,
-            status=exc.status,
-        ) from None
+        raise exc.explained(f"no stabilizing periodic state feedback with control variance <= {bound:.6g}") from None
     K = r * gains_from_dual_lmi(lmi, sol) / d[None, None, :]
     lmi_h2 = math.sqrt(max(sol.objective, 0.0)) / (s * c)
     closed = state_feedback_loop(plant, K)

@@ -25,7 +25,12 @@ class InfeasibleLMIError(NumericalError):
     def __init__(self, message: str, *, which: str, status: str):
         self.which = which
         self.status = status
+        self.message = message
         super().__init__(f"{message} [{which} infeasible; solver status {status}]")
+
+    def explained(self, meaning: str) -> "InfeasibleLMIError":
+        """The same failure with what it means for the design in front (``meaning: ...``)."""
+        return InfeasibleLMIError(f"{meaning}: {self.message}", which=self.which, status=self.status)
 
 
 class InaccurateSolveError(NumericalError):

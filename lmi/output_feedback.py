@@ -251,7 +251,7 @@ def lmi_output_feedback(
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
-        raise InfeasibleLMIError(f"no stabilizing dynamic output feedback: {exc.args[0]}", which=exc.which, status=exc.status) from None
+        raise exc.explained("no stabilizing dynamic output feedback") from None
     gamma = sol.objective
     controller, conds = _recover(design_plant, lmi, sol)
     conds_first = conds

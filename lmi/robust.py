@@ -176,11 +176,7 @@ def robust_state_feedback(
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
-        raise InfeasibleLMIError(
-            f"no common periodic gain with a guaranteed H2 cost for these {len(lmi.X)} vertices: {exc.args[0]}",
-            which=exc.which,
-            status=exc.status,
-        ) from None
+        raise exc.explained(f"no common periodic gain with a guaranteed H2 cost for these {len(lmi.X)} vertices") from None
     K = np.stack([np.linalg.solve(sol[G].T, sol[L].T).T for G, L in zip(lmi.G, lmi.L)]) / d[None, None, :]
     gamma = float(sol[lmi.gamma][0, 0]) / unit
     tol = CERTIFICATE_RTOL[solver]

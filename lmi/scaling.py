@@ -90,16 +90,22 @@ def balancing_and_signal_scaling(plant: DiscretePeriodicSystem) -> tuple[np.ndar
     return d, s, c
 
 
-def scale_signals(plant: DiscretePeriodicSystem, s: float, c: float) -> DiscretePeriodicSystem:
-    r"""The plant with disturbances scaled by s and performance outputs by c (gains unchanged)."""
+def scale_signals(plant: DiscretePeriodicSystem, s: float, c: float, r: float = 1.0) -> DiscretePeriodicSystem:
+    r"""The plant with disturbances scaled by s, performance outputs by c and controls by r.
+
+    With ``r = 1`` the gains are unchanged; otherwise :math:`u = r	ilde u` and the gain of
+    :math:`	ilde u` is :math:`K/r`.
+    """
     nw, nz = plant.n_disturbances, plant.n_performance
     B = plant.B.copy()
     C = plant.C.copy()
     D = plant.D.copy()
     B[:, :, :nw] *= s
+    B[:, :, nw:] *= r
     C[:, :nz, :] *= c
     D[:, :nz, :] *= c
     D[:, :, :nw] *= s
+    D[:, :, nw:] *= r
     return DiscretePeriodicSystem(plant.A, B, C, D, ncon=plant.ncon, nmeas=plant.nmeas)
 
 

@@ -139,9 +139,7 @@ def lmi_state_feedback(
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
-        raise InfeasibleLMIError(
-            f"no stabilizing periodic state feedback: {exc.args[0]}", which=exc.which, status=exc.status
-        ) from None
+        raise exc.explained("no stabilizing periodic state feedback") from None
     bound = lmi.h2_bound(sol.values, sol.objective)
     Dinv = 1.0 / d
     if form == "dual":

@@ -34,7 +34,8 @@ identifying the band-passed data gave no singular-value gap, order-18 models tha
 held-out data to only 3-4 %, and models that were wrong outside the excited band (an H2
 design exploited that).  We therefore identify the raw perturbation response (clear gap,
 order from the singular values: 6) and apply the band-pass to the model, exactly
-(:func:`bandpassed_model`, 6 + 28 = 34 states).  :func:`balanced_truncation` can reduce that
+(:func:`bandpassed_model`, 6 + 28 = 34 states).  Balanced truncation
+(:func:`periodic.balancing.balanced_truncation`) can reduce that
 model (14 states, the seed's order, keep a 4 % output error), but H2 compensators designed on
 the truncated models destabilized the exact linearization in our trials, so the designs use
 the exact 34-state model.
@@ -89,7 +90,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic import DiscretePeriodicSystem
-from periodic.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from periodic.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients
 from periodic.identification import IdentificationResult, identify
 
@@ -108,7 +108,6 @@ __all__ = [
     "BladeIdentification",
     "identify_blade",
     "bandpassed_model",
-    "balanced_truncation",
     "PlantWeights",
     "GeneralizedPlant",
     "baseline_harmonics",
@@ -255,44 +254,6 @@ def bandpassed_model(G: DiscretePeriodicSystem, taps) -> DiscretePeriodicSystem:
                 X = G.A[j] @ X
                 X[:, n + step * m : n + (step + 1) * m] += G.B[j]
     return DiscretePeriodicSystem(A, B, C)
-
-
-def _psd_factor(S: np.ndarray) -> np.ndarray:
-    w, V = np.linalg.eigh(0.5 * (S + S.T))
-    return V * np.sqrt(np.clip(w, 0.0, None))
-
-
-def balanced_truncation(G: DiscretePeriodicSystem, order: int | None = None, *, tol: float = 1e-3):
-    r"""Periodic square-root balanced truncation (time-varying balancing at every k).
-
-    Gramians: :math:`S_{k+1} = A_kS_kA_k^T + B_kB_k^T` (reachability) and
-    :math:`P_k = A_k^TP_{k+1}A_k + C_k^TC_k` (observability); with :math:`S_k = L_kL_k^T`,
-    :math:`P_k = R_kR_k^T` and :math:`R_k^TL_k = U_k\Sigma_kV_k^T`, the balancing maps are
-    :math:`T_k = L_kV_k\Sigma_k^{-1/2}`, :math:`T_k^{-1} = \Sigma_k^{-1/2}U_k^TR_k^T`, and the
-    reduced model is :math:`(T_{k+1}^{-1}A_kT_k,\ T_{k+1}^{-1}B_k,\ C_kT_k)` with the first
-    r columns.  The order, unless given, is the number of time-averaged Hankel singular values
-    above ``tol`` times the largest.  Returns ``(model, hankel_singular_values (N, n))``.
-    """
-    A, B, C = G.A, G.B, G.C
-    N = G.period
-    S = periodic_lyapunov_forward(A, B @ np.swapaxes(B, 1, 2))
-    P = periodic_lyapunov_reverse(A, np.swapaxes(C, 1, 2) @ C)
-    facts = []
-    for k in range(N):
-        L, R = _psd_factor(S[k]), _psd_factor(P[k])
-        U, s, Vt = np.linalg.svd(R.T @ L)
-        facts.append((L, R, U, s, Vt))
-    hsv = np.array([f[3] for f in facts])
-    if order is None:
-        mean = hsv.mean(axis=0)
-        order = int(np.sum(mean > tol * mean[0]))
-    r = int(order)
-    T = [L @ Vt[:r].T / np.sqrt(s[:r]) for L, R, U, s, Vt in facts]
-    Ti = [(U[:, :r] / np.sqrt(s[:r])).T @ R.T for L, R, U, s, Vt in facts]
-    An = np.stack([Ti[(k + 1) % N] @ A[k] @ T[k] for k in range(N)])
-    Bn = np.stack([Ti[(k + 1) % N] @ B[k] for k in range(N)])
-    Cn = np.stack([C[k] @ T[k] for k in range(N)])
-    return DiscretePeriodicSystem(An, Bn, Cn, G.D), hsv
 
 
 @dataclass(frozen=True)

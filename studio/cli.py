@@ -130,23 +130,17 @@ def _cmd_design(args) -> int:
     if ranged and args.method not in ("robust-lmi", "pof-lmi"):
         name = next(k for k, v in plant_params.items() if isinstance(v, str) and ":" in v)
         raise InvalidArgumentError("--param", f"{name}={plant_params[name]}: ranges LO:HI apply to robust-lmi and pof-lmi only")
-    if args.method == "pof-lmi" and ranged:
-        centre, corners = robust_box(plant_params)
+    if args.method == "robust-lmi" or (args.method == "pof-lmi" and ranged):
+        centre, corners, ranges, fixed = robust_box(plant_params)
         system = load_plant(args.plant, centre)
         options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
-    elif args.method == "robust-lmi":
-        centre, corners = robust_box(plant_params)
-        box = {k: (min(c[k] for c in corners), max(c[k] for c in corners)) for k in corners[0]}
-        box = {k: v for k, v in box.items() if v[0] < v[1]}
-        system = load_plant(args.plant, centre)
-        options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
+        box = ranges if args.method == "robust-lmi" else None
     else:
         system = load_plant(args.plant, plant_params)
     result = run_design(system, args.method, options)
     if box is not None and points:
         from lmi.box_check import check_box
 
-        fixed = {k: v for k, v in centre.items() if k not in box}
         check = check_box(
             lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=points, fixed=fixed
         )

@@ -48,8 +48,12 @@ METHODS = {
 _LMI = {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
 
 
-def robust_box(plant_params: dict) -> tuple[dict, list[dict]]:
-    """Split ``name=LO:HI`` ranges into the box centre and its corners (parameter dicts)."""
+def robust_box(plant_params: dict) -> tuple[dict, list[dict], dict, dict]:
+    """Split ``name=LO:HI`` ranges from fixed parameters.
+
+    Returns ``(centre, corners, ranges, fixed)``: the parameter dicts of the box centre and
+    of its corners, the ranges ``name -> (LO, HI)`` and the fixed parameters.
+    """
     import itertools
 
     ranges, fixed = {}, {}
@@ -70,7 +74,7 @@ def robust_box(plant_params: dict) -> tuple[dict, list[dict]]:
         raise InvalidArgumentError("--param", "robust-lmi needs at least one parameter range, e.g. alpha=0.8:1.2")
     centre = dict(fixed, **{k: 0.5 * (lo + hi) for k, (lo, hi) in ranges.items()})
     corners = [dict(fixed, **dict(zip(ranges, combo))) for combo in itertools.product(*ranges.values())]
-    return centre, corners
+    return centre, corners, ranges, fixed
 
 
 def split_params(params: dict) -> tuple[dict, dict]:

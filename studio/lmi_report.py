@@ -33,16 +33,14 @@ def _convergence(steps, log):
     from periodic.h2_design import h2_state_feedback
     from plants import rotor_blade
 
-    continuous = h2_state_feedback(rotor_blade.system()).h2_closed_loop
     rows = []
     for N in steps:
         print(f"[demo] rotor-blade sampled-data LMI, N = {N}", file=log)
-        t0 = time.perf_counter()
         r = run_lmi_design(rotor_blade.system(), "lmi", {"steps": N})
-        elapsed = time.perf_counter() - t0
         riccati = h2_state_feedback(sampled_data_plant(rotor_blade.system(), N)).h2_closed_loop
-        rows.append((N, r.h2_closed_loop, riccati, r.h2_closed_loop / continuous - 1, elapsed, r.solver["status"]))
-    return continuous, rows
+        sd = r.details["sampled_data"]  # holds the PRDE optimum and the excess over it
+        rows.append((N, r.h2_closed_loop, riccati, sd["excess_over_continuous"], r.solver["time_s"], r.solver["status"]))
+    return sd["continuous_optimum"], rows
 
 
 def _robust(steps, points, log):
