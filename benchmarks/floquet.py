@@ -4,7 +4,7 @@ Baseline (what a user would write): one ``scipy.integrate.solve_ivp`` DOP853 sol
 vectorized n x n matrix ODE dPhi/dt = A(t) Phi over the whole period at
 rtol = atol = 1e-12, then ``numpy.linalg.eigvals`` of Phi(T, 0).
 
-Ours: ``periodic.floquet.floquet`` (Magnus-6 factors on K sub-intervals, step doubling to
+Ours: ``periodic.analysis.floquet.floquet`` (Magnus-6 factors on K sub-intervals, step doubling to
 rtol = 1e-12, periodic Schur of the factors).
 
 Reference for the accuracies: DOP853 at rtol = atol = 1e-13 on each of 128 sub-intervals
@@ -19,7 +19,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from periodic.floquet import floquet, product_log_eigenvalues
+from periodic.analysis.floquet import floquet
+
+from periodic.linalg.monodromy import product_log_eigenvalues
 from plants import rotor_blade
 
 
@@ -66,7 +68,7 @@ def main() -> None:
     t_ours = (time.perf_counter() - t) / reps
 
     trace_int = ours.details["trace_integral"]
-    print("rotor-blade (seed 002), n = 12, T = 0.2 s")
+    print("rotor-blade (Camino & Santos 2018), n = 12, T = 0.2 s")
     print(f"reference: DOP853 rtol=1e-13 on 128 sub-intervals, factor-wise eigenvalues ({t_ref:.1f} s)")
     print(f"{'method':<52}{'time [s]':>10}{'max rel. err of mu':>20}{'Liouville err':>16}")
     for name, logs, tt in (

@@ -1,4 +1,4 @@
-"""Benchmark: periodic subspace identification at the size of seed 000 (Sec. 3.1).
+"""Benchmark: periodic subspace identification at the size of Brillante et al. 2016 (Sec. 3.1).
 
 N = 28 steps per period, order 14, 1 input, 6 outputs, 20 periods of data (560 samples),
 from a seeded random stable periodic system with lightly damped modes.
@@ -11,7 +11,7 @@ Printed figures, with the baselines run in the same process:
   C_{k+i} Phi(k+i, k+1) B_k, D_k over two periods of lags, and Floquet multipliers
   (relative errors; the state basis is arbitrary, so invariants are compared);
 * fit on the data and on a held-out record, against the classical LTI subspace
-  identification of the same data (the same code with period 1), which seed 000 notes
+  identification of the same data (the same code with period 1), which Brillante et al. 2016 notes
   cannot represent a periodic system;
 * the same with 1 % white output noise, for 20 and 200 periods.
 
@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from periodic.identification import identify, validate
+from periodic.identification.subspace import identify, validate
 from periodic.systems import DiscretePeriodicSystem
 
 N, ORDER, M, P, PERIODS = 28, 14, 1, 6, 20

@@ -10,13 +10,13 @@ solved by Clarabel through cvxpy's canonicalization.
 
 Ours: the periodic Riccati-inequality LMI (the Lagrange dual of the baseline: unknowns P
 only, one block of size n + m per step) with the period split into S lifted segments
-(`lmi.formulations.state_feedback_riccati_lmi`; S = N is cyclic, S = 1 lifted), assembled
-directly as sparse Clarabel data (`lmi.sparse_clarabel`), gains recovered from P, every
-design certified (`periodic.design.certify`).  Lifting S segments removes the intermediate
+(`lmi.formulations.state_feedback.state_feedback_riccati_lmi`; S = N is cyclic, S = 1 lifted), assembled
+directly as sparse Clarabel data (`lmi.backends.sparse_clarabel`), gains recovered from P, every
+design certified (`periodic.design.certificate.certify`).  Lifting S segments removes the intermediate
 P_k exactly (the Riccati map is monotone), so an interior-point iteration works on
 S t(n) unknowns and S + N blocks instead of N t(n) unknowns coupled in a ring.
 
-Reference value: the periodic Riccati solution (`periodic.h2_design.h2_state_feedback`).
+Reference value: the periodic Riccati solution (`periodic.design.h2_feedback.h2_state_feedback`).
 Compared: the LMI optimal value (H2 norm, sum convention) and the certified closed-loop H2
 norm of each recovered gain, relative to the Riccati optimum.
 
@@ -49,11 +49,11 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 import cvxpy as cp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lmi.state_feedback import lmi_state_feedback  # noqa: E402
+from lmi.design.state_feedback import lmi_state_feedback  # noqa: E402
 from periodic import DiscretePeriodicSystem  # noqa: E402
-from periodic.closed_loop import state_feedback_loop  # noqa: E402
-from periodic.h2 import h2_norm  # noqa: E402
-from periodic.h2_design import h2_state_feedback  # noqa: E402
+from periodic.transforms.closed_loop import state_feedback_loop  # noqa: E402
+from periodic.analysis.h2 import h2_norm  # noqa: E402
+from periodic.design.h2_feedback import h2_state_feedback  # noqa: E402
 
 TARGET_SPEEDUP = 5.0
 TARGET_SECONDS_44 = 300.0

@@ -1,6 +1,6 @@
-"""Continuous periodic Riccati differential equation on the rotor-blade plant (seed 002).
+"""Continuous periodic Riccati differential equation on the rotor-blade plant (Camino & Santos 2018).
 
-Ours: ``periodic.continuous_riccati.continuous_periodic_riccati`` (Hamiltonian transition
+Ours: ``periodic.equations.continuous_riccati.continuous_periodic_riccati`` (Hamiltonian transition
 factors on M sub-intervals, orthogonal reduction + ordered QZ, backward refinement laps).
 
 Baseline (what a user would write): integrate the Riccati ODE
@@ -19,7 +19,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from periodic.continuous_riccati import _weights, continuous_periodic_riccati
+from periodic.equations.continuous_riccati import _weights, continuous_periodic_riccati
 from plants import rotor_blade
 
 
@@ -62,7 +62,7 @@ def main() -> None:
     t_base = time.perf_counter() - t0
     J = cost(plant, ours.interpolant)
     gap = np.linalg.norm(ours.X[0] - X0_base) / np.linalg.norm(ours.X[0])
-    print("rotor-blade PRDE (seed 002 Lemma 6), n = 12, T = 0.2 s")
+    print("rotor-blade PRDE (Camino & Santos 2018, Lemma 6), n = 12, T = 0.2 s")
     print(f"ours:     {t_ours:8.3f} s  M = {ours.grid.size - 1} samples, residual {ours.residual:.1e}, "
           f"laps {ours.details['laps']}, closed-loop H2 (Riccati cost) {J:.10f}")
     print(f"baseline: {t_base:8.3f} s  backward DOP853 integration, {periods} periods to converge")

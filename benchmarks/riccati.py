@@ -1,6 +1,6 @@
 """Periodic Riccati (control form): the structure-preserving solver against two baselines.
 
-Ours: ``periodic.discrete_riccati.periodic_riccati(method="reduction")`` -- QR reduction of
+Ours: ``periodic.equations.discrete_riccati.periodic_riccati(method="reduction")`` -- QR reduction of
 the N symplectic pencils to one 2n x 2n pencil, ordered QZ, backward sweep (Newton-corrected).
 
 Baselines, run in the same process on the same plants:
@@ -36,9 +36,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from periodic import DiscretePeriodicSystem
-from periodic.discrete_riccati import periodic_riccati
-from periodic.lifting import cyclic_reformulation
-from periodic.reduction import pencil_log_eigenvalues
+from periodic.equations.discrete_riccati import periodic_riccati
+from periodic.transforms.lifting import cyclic_reformulation
+from periodic.linalg.reduction import pencil_log_eigenvalues
 
 SIZES = [(28, 44, 1), (100, 20, 2)]
 TARGET_VS_CYCLIC = 500.0

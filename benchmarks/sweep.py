@@ -1,4 +1,4 @@
-"""Rotor-blade robustness sweep (seed 002, Figs 5-7): 6 000 closed-loop monodromies.
+"""Rotor-blade robustness sweep (Camino & Santos 2018, Figs 5-7): 6 000 closed-loop monodromies.
 
 Ours: :func:`robustness.sweep.run_sweep` over the 100 x 60 grid alpha = 0.001..70,
 beta = 0..15 (linear spacing, as in the paper) with the nominal H2 state feedback fixed:
@@ -39,7 +39,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from threadpoolctl import threadpool_limits
 
-from periodic.h2_design import h2_state_feedback
+from periodic.design.h2_feedback import h2_state_feedback
 from plants import rotor_blade
 from robustness.controller import StateFeedbackGain
 from robustness.grid import TensorGrid, parse_axis

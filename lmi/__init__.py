@@ -1,35 +1,31 @@
 """LMI formulations, synthesis, certificates and solver back ends for periodic systems.
 
-Layers (each a module, each importable on its own):
+Layers, lowest first (see ARCHITECTURE.md):
 
-* :mod:`lmi.problem` -- LMI problems as data (variables, affine matrix expressions, SDPs);
-* :mod:`lmi.formulations` -- periodic Lyapunov / H2 analysis / state-feedback LMIs
-  (cyclic, lifted, segmented); :mod:`lmi.robust`, :mod:`lmi.output_feedback`,
-  :mod:`lmi.static_output_feedback` -- robust, dynamic and static output feedback;
-  :mod:`lmi.box_check` -- a robust gain checked on a grid of its parameter box;
-  :mod:`lmi.constrained` -- H2 state feedback with a control-variance bound;
-* :mod:`lmi.sparse_clarabel`, :mod:`lmi.cvxpy_model`, :mod:`lmi.solvers` -- the solver
-  layer (direct sparse Clarabel by default; Clarabel, CVXOPT and SCS through cvxpy);
-* :mod:`lmi.state_feedback`, :mod:`lmi.sampled_data`, :mod:`lmi.scaling`,
-  :mod:`lmi.designs` -- certified designs and the command-line entry point
-  :func:`lmi.designs.run_lmi_design`.
+* :mod:`lmi.errors`, :mod:`lmi.problem` -- typed errors; LMI problems as data (variables,
+  affine matrix expressions, SDPs);
+* :mod:`lmi.formulations` -- the LMIs as written in the papers: periodic Lyapunov, H2
+  analysis and state feedback (cyclic, lifted, segmented), robust polytopic, dynamic and
+  static output feedback, control-variance bounds;
+* :mod:`lmi.backends` -- direct sparse Clarabel (default), and Clarabel, CVXOPT and SCS
+  through cvxpy, with a memory guard before every interior-point solve;
+* :mod:`lmi.design` -- certified designs: build, solve, then certify independently
+  (closed-loop Floquet multipliers, H2 from a periodic Lyapunov equation).
 
 Conventions are DESIGN.md's: ``u = K x``, discrete H2 norms summed over the period.
 """
 
-from .box_check import BoxCheck, check_box
-from .constrained import control_variance_state_feedback
-from .designs import run_lmi_design
-from .errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
-from .output_feedback import lmi_output_feedback
-from .robust import robust_state_feedback
-from .sampled_data import sampled_data_plant
-from .solvers import SOLVERS, solve_sdp
-from .state_feedback import lmi_state_feedback
-from .static_output_feedback import lmi_static_output_feedback
+from lmi.design.box_check import BoxCheck, check_box
+from lmi.design.constrained import control_variance_state_feedback
+from lmi.errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
+from lmi.design.output_feedback import lmi_output_feedback
+from lmi.design.robust import robust_state_feedback
+from lmi.design.sampled_data import sampled_data_plant
+from lmi.backends.solvers import SOLVERS, solve_sdp
+from lmi.design.state_feedback import lmi_state_feedback
+from lmi.design.static_output_feedback import lmi_static_output_feedback
 
 __all__ = [
-    "run_lmi_design",
     "lmi_state_feedback",
     "lmi_output_feedback",
     "lmi_static_output_feedback",

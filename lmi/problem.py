@@ -1,9 +1,9 @@
 r"""LMI problems as data: matrix variables, affine matrix expressions, LMIs and SDPs.
 
-A formulation (:mod:`lmi.formulations`, :mod:`lmi.robust`, :mod:`lmi.output_feedback`)
+A formulation (:mod:`lmi.formulations.state_feedback`, :mod:`lmi.design.robust`, :mod:`lmi.design.output_feedback`)
 returns an :class:`SDP` built from these objects; nothing here knows about a solver.  The
 same :class:`SDP` is compiled either directly into Clarabel's sparse conic form
-(:mod:`lmi.sparse_clarabel`) or into a cvxpy problem (:mod:`lmi.cvxpy_model`), and it can
+(:mod:`lmi.backends.sparse_clarabel`) or into a cvxpy problem (:mod:`lmi.backends.cvxpy_model`), and it can
 be evaluated at any point with NumPy (:meth:`LMI.matrix`, :meth:`SDP.violations`), which
 is how the tests check a formulation against an independent solution (e.g. the periodic
 Riccati solution) without a solver.

@@ -30,7 +30,7 @@ from typing import Callable, Union
 
 import numpy as np
 
-from .errors import InvalidArgumentError
+from periodic.errors import InvalidArgumentError
 
 __all__ = [
     "DiscretePeriodicSystem",
@@ -432,7 +432,7 @@ class MechanicalSystem:
         B = \begin{bmatrix} 0 \\ M^{-1}[Q_w\; Q_u] \end{bmatrix}.
 
     ``to_state_space(alpha, beta)`` forms A(t) with ``M -> alpha M`` and ``D -> beta D``
-    (seed 002, Sec. 2.3).  Outputs are given on the state: ``z = C_z x + D_zu u``.
+    (Camino & Santos 2018, Sec. 2.3).  Outputs are given on the state: ``z = C_z x + D_zu u``.
 
     Parameters
     ----------

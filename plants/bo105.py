@@ -1,11 +1,11 @@
-r"""Bo105 rotor with actively twisted blades (seeds 000 and 001): a physically grounded stand-in.
+r"""Bo105 rotor with actively twisted blades (Brillante et al. 2015, 2016): a physically grounded stand-in.
 
-Brillante, Morandini and Mantegazza (seed 000, The Aeronautical Journal 120, 2016; seed 001,
+Brillante, Morandini and Mantegazza (The Aeronautical Journal 120, 2016;
 IFASD 2015) used an MBDyn multibody model of the Bo105 isolated rotor whose blades were
 replaced by blades twisted by macro-fibre-composite (MFC) actuators.  We do not have that
-model.  This module builds a blade model from the data the papers give (seed 000 Table 1
+model.  This module builds a blade model from the data the papers give (Brillante et al. 2016, Table 1
 and Sec. 3.1) plus stated, physically motivated assumptions, and provides what the control
-design of seed 000 needs: trim, nonlinear time simulation at 140 steps/rev, per-blade root
+design of Brillante et al. 2016 needs: trim, nonlinear time simulation at 140 steps/rev, per-blade root
 loads and accelerations, hub loads and their harmonics, and the time-periodic linearized
 blade.
 
@@ -58,10 +58,10 @@ The equations of motion (Lagrange, moderate deflections, gravity neglected):
   chosen so that the quasi-static tip twist of the rotating blade in vacuum at zero pitch,
   :math:`q_T = Q_V V / (GJ/L + \Omega^2 I_\theta L/3)`, is ``tip_twist_per_kv_deg``
   (1.5° per 1000 V: the 1--2°/kV order of magnitude of the active-twist blades tested by
-  NASA/Army and DLR, refs. 2, 8 and 9 of seed 000; an assumption, the papers give no value).
+  NASA/Army and DLR, refs. 2, 8 and 9 of Brillante et al. 2016; an assumption, the papers give no value).
 
 Elastic axis, centre of mass and aerodynamic centre are all at the quarter chord (the
-optimized section of seed 000 constrained EA and CG "to avoid aeroelastic
+optimized section of Brillante et al. 2016 constrained EA and CG "to avoid aeroelastic
 instabilities"); there is therefore no inertial flap--torsion coupling, and the active
 twist acts on the loads through the angle of attack.  Bending is in the shaft-plane axes
 (no pitch-dependent structural flap--lag coupling).
@@ -69,7 +69,7 @@ twist acts on the loads through the angle of attack.  Bending is in the shaft-pl
 Aerodynamics (:mod:`plants.bo105_aero`, :mod:`plants.naca23012`)
 ----------------------------------------------------------------
 ``n_strips`` blade elements from the root cut-out to the tip, cosine spacing (finer at
-root and tip, as in seed 000 Sec. 2.2), midpoint rule.  Section velocities
+root and tip, as in Brillante et al. 2016, Sec. 2.2), midpoint rule.  Section velocities
 
 .. math::
 
@@ -100,7 +100,7 @@ The output vector is ``[F_z (N), a_1..a_5 (m/s^2), M_beta (N m)]`` (``OUTPUTS``)
 Time integration
 ----------------
 Classical fourth-order Runge--Kutta, ``steps_per_rev`` = 140 samples per revolution
-(seed 000, Sec. 3.1), ``substeps`` RK4 steps per sample (default 1), the voltage held over
+(Brillante et al. 2016, Sec. 3.1), ``substeps`` RK4 steps per sample (default 1), the voltage held over
 each sample (zero-order hold), outputs sampled at the start of each sample.  Nothing in the
 model is stiff at this step: the fastest modes are the torsion (3.89/rev:
 :math:`\omega\Delta t = 0.17`) and, in validation, the indicial states
@@ -116,7 +116,7 @@ Trim
 Newton's method on the periodic orbit and the controls *together* (shooting): the unknowns
 are the blade state at :math:`\psi = 0` and :math:`(\theta_0, \theta_{1c}, \theta_{1s})`, the
 equations are periodicity after one revolution and the three mean hub loads equal to the
-targets (seed 000 Sec. 3.1: :math:`T_Z` = 20 010 N, :math:`M_X` = 746 N m,
+targets (Brillante et al. 2016, Sec. 3.1: :math:`T_Z` = 20 010 N, :math:`M_X` = 746 N m,
 :math:`M_Y` = -85 N m at :math:`\mu` = 0.23); the Jacobian (monodromy and control
 sensitivities) is a batched forward difference.  In the design model the blades are
 independent, so one blade is shot over one revolution and the others are the same orbit
@@ -129,7 +129,7 @@ Modelling choices (numbers and their sources)
 ======================================  ==========================  ==================================================
 quantity                                value                       source
 ======================================  ==========================  ==================================================
-R, c, e (pitch bearing)                 4.9 m, 0.3025 m, 0.23 m     seed 000 Table 1 (piezoelectric blade)
+R, c, e (pitch bearing)                 4.9 m, 0.3025 m, 0.23 m     Brillante et al. 2016, Table 1 (piezoelectric blade)
 precone, linear twist                   2.5°, -8°                   Table 1
 :math:`\Omega`, shaft tilt              44.4 rad/s, 3° forward      Table 1, Sec. 3.1 (Fig. 3.1)
 blades, section                         4, NACA 23012               Sec. 2.1; table in :mod:`plants.naca23012`
@@ -160,7 +160,7 @@ propeller moment); 4/rev hub loads 15.7 N, 106 N m, 106 N m.  Validation trim:
 
 Known limits: the validation model changes the harmonic content of the loads but, without
 a wake (no blade--vortex interaction), it does not reproduce the tenfold increase seen
-with the free-wake code of seed 000 (Sec. 4.2); the indicial and dynamic-inflow lags
+with the free-wake code of Brillante et al. 2016 (Sec. 4.2); the indicial and dynamic-inflow lags
 rather attenuate the 4/rev loads.  Single torsion and lag modes; uniform blade; no
 dynamic stall.
 """
@@ -174,7 +174,7 @@ import numpy as np
 
 from periodic import ConvergenceError, DiscretePeriodicSystem, InvalidArgumentError
 
-from .bo105_aero import (
+from plants.bo105_aero import (
     JONES,
     PITT_PETERS_MASS,
     drees_gradients,
@@ -185,8 +185,8 @@ from .bo105_aero import (
     section_angles,
     section_loads,
 )
-from .bo105_structure import bending_modes, torsion_mode
-from .naca23012 import LIFT_SLOPE, naca23012_table
+from plants.bo105_structure import bending_modes, torsion_mode
+from plants.naca23012 import LIFT_SLOPE, naca23012_table
 
 __all__ = [
     "Bo105Rotor",
@@ -209,7 +209,7 @@ __all__ = [
 
 #: Per-blade outputs, in this order.
 OUTPUTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5", "M_beta")
-#: The numbers of seed 000 this model is built to reproduce.
+#: The numbers of Brillante et al. 2016 this model is built to reproduce.
 PUBLISHED = {
     "nu_flap": 1.1,
     "nu_lag": 0.73,
@@ -227,7 +227,7 @@ _N_PROP = 12  # Gauss points of the propeller-moment integral
 
 @dataclass(frozen=True)
 class Bo105Rotor:
-    """Parameters of the Bo105 active-twist rotor (defaults: seed 000 Table 1 + module docstring).
+    """Parameters of the Bo105 active-twist rotor (defaults: Brillante et al. 2016, Table 1 + module docstring).
 
     Lengths in m, angles in degrees, rotor speed in rad/s, frequencies per rev.
     """
@@ -879,13 +879,13 @@ def trim(
     rotor : Bo105Rotor, optional
         Default ``Bo105Rotor()``.
     mu : float
-        Advance ratio (seed 000: 0.23).
+        Advance ratio (Brillante et al. 2016: 0.23).
     targets : (float, float, float)
-        Mean :math:`(F_Z, M_X, M_Y)`, N, N m, N m (seed 000 Sec. 3.1).
+        Mean :math:`(F_Z, M_X, M_Y)`, N, N m, N m (Brillante et al. 2016, Sec. 3.1).
     aero : {"design", "validation"}
         Aerodynamic model.  The validation trim starts from the design trim.
     steps_per_rev : int
-        Samples per revolution (a multiple of the number of blades; seed 000: 140).
+        Samples per revolution (a multiple of the number of blades; Brillante et al. 2016: 140).
     substeps : int
         RK4 steps per sample.
 
@@ -1017,7 +1017,7 @@ def hub_loads(shear, flap_moment, psi, *, root_offset: float = 0.23) -> np.ndarr
 
     Consequently a k/rev blade harmonic reaches :math:`F_Z` only if k is a multiple of
     :math:`N_b`, and :math:`M_X, M_Y` only if :math:`k \pm 1` is (as the
-    :math:`jN_b` /rev hub harmonic); seed 000, Sec. 3.1.
+    :math:`jN_b` /rev hub harmonic); Brillante et al. 2016, Sec. 3.1.
 
     Parameters
     ----------
@@ -1093,7 +1093,7 @@ def linearized_blade(trim_result: TrimResult, steps_per_rev: int | None = None) 
     differences with steps :math:`10^{-6}` of the state scales (0.1 m, 0.01 m, 0.01 m,
     0.01 rad and :math:`\Omega` times these for the rates) and 1 V, evaluated for all k at
     once.  The truncation error is :math:`O(h^2)` relative, i.e. ~1e-10.  D is zero: the
-    voltage drives only the torsion acceleration, which no output contains (seed 000:
+    voltage drives only the torsion acceleration, which no output contains (Brillante et al. 2016:
     :math:`D_{22} = 0`).
 
     Parameters
@@ -1205,10 +1205,10 @@ def _design_trim(mu: float) -> TrimResult:
 
 
 def system(mu: float = 0.23, steps_per_rev: int = 140) -> DiscretePeriodicSystem:
-    """The linearized blade for ``pstudio``: voltage -> [F_z, a_1..a_5] (seed 000 Sec. 3.1).
+    """The linearized blade for ``pstudio``: voltage -> [F_z, a_1..a_5] (Brillante et al. 2016, Sec. 3.1).
 
-    The default :class:`Bo105Rotor` trimmed at ``mu`` to seed 000's targets (140 steps/rev),
-    linearized with period ``steps_per_rev`` (a multiple of 4; e.g. 28 as in seed 000's
+    The default :class:`Bo105Rotor` trimmed at ``mu`` to Brillante et al.'s (2016) targets (140 steps/rev),
+    linearized with period ``steps_per_rev`` (a multiple of 4; e.g. 28 as in Brillante et al.'s (2016)
     identification, integrated with the same RK4 step); 8 states, 1 input (V), 6 outputs
     (N, m/s^2).
     """

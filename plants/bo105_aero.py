@@ -1,11 +1,11 @@
 r"""Blade-element aerodynamics of the Bo105 rotor: inflow models and section loads.
 
-Two levels, as in seed 000 (Secs. 2.1--2.2):
+Two levels, as in Brillante et al. 2016 (Secs. 2.1--2.2):
 
-* **design** ("low fidelity", the MBDyn model of seed 000 Sec. 2.1): quasi-steady blade
+* **design** ("low fidelity", the MBDyn model of Brillante et al. 2016, Sec. 2.1): quasi-steady blade
   elements, Prandtl tip loss, Drees linear inflow with the mean value from momentum
   theory at the trim thrust;
-* **validation** (standing in for the free-wake code of seed 000 Sec. 2.2): the same
+* **validation** (standing in for the free-wake code of Brillante et al. 2016, Sec. 2.2): the same
   blade elements with Pitt--Peters dynamic inflow (three states shared by the blades) and
   R. T. Jones' two-state indicial lift deficiency on every strip, plus the
   non-circulatory pitch-rate lift.
@@ -17,7 +17,7 @@ air relative to a blade section, :math:`U_T` (towards the leading edge) and :mat
 
 Section kinematics and loads (per unit span; blade-element theory as in W. Johnson,
 *Helicopter Theory*, Princeton 1980, and J. G. Leishman, *Principles of Helicopter
-Aerodynamics*, 2nd ed., CUP 2006, ref. 23 of seed 000):
+Aerodynamics*, 2nd ed., CUP 2006, ref. 23 of Brillante et al. 2016):
 
 .. math::
 
@@ -27,7 +27,7 @@ Aerodynamics*, 2nd ed., CUP 2006, ref. 23 of seed 000):
 the last term being the 3/4-chord pitch-rate angle (elastic axis at c/4; the factor
 :math:`U_T/U` reverses it in reverse flow).  With :math:`(c_l, c_d, c_m)` read from
 :mod:`plants.naca23012` at :math:`(\alpha, M = U/a)` and scaled by the tip-loss factor F
-(seed 000, Sec. 2.2: "F scales the aerodynamic coefficients of each strip"):
+(Brillante et al. 2016, Sec. 2.2: "F scales the aerodynamic coefficients of each strip"):
 
 .. math::
 
@@ -39,9 +39,9 @@ the last term being the 3/4-chord pitch-rate angle (elastic axis at c/4; the fac
     F_z' = L'\cos\varphi - D'\sin\varphi,\qquad F_\text{lead}' = -L'\sin\varphi - D'\cos\varphi,
 
 the pitch-damping term of :math:`M'` being the quasi-steady thin-airfoil moment about
-the quarter chord (Theodorsen's theory, Bisplinghoff--Ashley--Halfman, ref. 29 of seed 000).
+the quarter chord (Theodorsen's theory, Bisplinghoff--Ashley--Halfman, ref. 29 of Brillante et al. 2016).
 
-Prandtl tip loss, simplified form (Leishman 2006; refs. 23, 28 of seed 000):
+Prandtl tip loss, simplified form (Leishman 2006; refs. 23, 28 of Brillante et al. 2016):
 
 .. math::
 
@@ -94,7 +94,7 @@ annulus momentum result.
 Unsteady lift deficiency, R. T. Jones' exponential approximation of Wagner's function
 (:math:`A_1 = 0.165, b_1 = 0.0455, A_2 = 0.335, b_2 = 0.3`; R. T. Jones, NACA Report 681,
 1940; Leishman 2006;
-Hansen, Gaunaa and Madsen, Risø-R-1354, 2004, ref. 30 of seed 000), applied to the
+Hansen, Gaunaa and Madsen, Risø-R-1354, 2004, ref. 30 of Brillante et al. 2016), applied to the
 3/4-chord normal velocity :math:`w = U\sin\alpha_{qs}` (continuous through reverse flow):
 
 .. math::
@@ -114,7 +114,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from .naca23012 import AirfoilTable
+from plants.naca23012 import AirfoilTable
 
 __all__ = [
     "JONES",

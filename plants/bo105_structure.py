@@ -1,6 +1,6 @@
 r"""Rotating modal model of the Bo105 active-twist blade (structure only).
 
-The blade is a uniform beam clamped at the pitch bearing, :math:`r = e` (seed 000,
+The blade is a uniform beam clamped at the pitch bearing, :math:`r = e` (Brillante et al. 2016,
 Table 1: :math:`e = p = 0.23` m), of length :math:`L = R - e`, spanwise coordinate
 :math:`x = r - e \in [0, L]`.  Out-of-plane bending :math:`w` (along the shaft, up),
 in-plane bending :math:`v` (in the direction of rotation, lead positive) and elastic
@@ -23,7 +23,7 @@ the clamped polynomials :math:`(x/L)^{k+1}`, k = 1..6, Gauss quadrature), from
 (centrifugal stiffening and the in-plane centrifugal softening of the rotating beam;
 e.g. W. Johnson, *Helicopter Theory*, Princeton 1980), the uniform bending stiffnesses
 :math:`EI` and :math:`EI_\zeta` being *solved for* so that the first rotating frequencies
-equal seed 000's :math:`\nu_\beta = 1.1` and :math:`\nu_\xi = 0.73` /rev.  The second
+equal Brillante et al.'s (2016) :math:`\nu_\beta = 1.1` and :math:`\nu_\xi = 0.73` /rev.  The second
 flap frequency is then a result.  Shapes are normalized to a unit tip value, so
 :math:`q_{F_i}, q_L` are tip deflections (m) and :math:`q_T` the elastic tip twist (rad).
 
@@ -36,7 +36,7 @@ I_\theta`) its rotating frequency at zero pitch is
 
     \nu_\theta^2 = 1 + \frac{3\,GJ}{I_\theta\Omega^2L^2},
 
-and :math:`GJ` is solved from seed 000's :math:`\nu_\theta = 3.89` /rev.  (A continuous
+and :math:`GJ` is solved from Brillante et al.'s (2016) :math:`\nu_\theta = 3.89` /rev.  (A continuous
 uniform clamped bar with the same GJ would have :math:`(\pi/2)^2` instead of 3, i.e. a
 10 % lower frequency; the control system flexibility is lumped into this GJ.)
 

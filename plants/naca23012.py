@@ -1,6 +1,6 @@
 r"""A NACA 23012-like aerodynamic table (C81 style) for the Bo105 blade sections.
 
-Seed 000 (Sec. 2.1) says only that the MBDyn model read :math:`C_L, C_D, C_M` of the
+Brillante et al. 2016 (Sec. 2.1) says only that the MBDyn model read :math:`C_L, C_D, C_M` of the
 NACA 23012 section "with respect to the Mach number and to the aerodynamic angle of
 attack".  We have no such data sheet, so this module *builds* one from a small set of
 stated section parameters, on a grid of angle of attack :math:`\alpha \in [-180°, 180°]`
@@ -11,7 +11,7 @@ is read from the same table.
 Attached flow and stall: the Kirchhoff--Helmholtz separation point f of the
 Leishman--Beddoes model (J. G. Leishman and T. S. Beddoes, "A semi-empirical model for
 dynamic stall", JAHS 34(3), 1989; J. G. Leishman, *Principles of Helicopter
-Aerodynamics*, 2nd ed., CUP 2006, ref. 23 of seed 000), used to blend the attached normal
+Aerodynamics*, 2nd ed., CUP 2006, ref. 23 of Brillante et al. 2016), used to blend the attached normal
 force into the flat-plate one and to remove the leading-edge suction:
 
 .. math::

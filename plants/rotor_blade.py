@@ -1,4 +1,4 @@
-r"""Camino--Santos rotor-blade system (seed 002, Secs. 3--4).
+r"""Camino--Santos rotor-blade system (Camino & Santos 2018, Secs. 3--4).
 
 J. F. Camino and I. F. Santos, "A periodic H2 state feedback controller for a
 rotor-blade system", ISMA 2018; model from R. H. Christensen's PhD thesis (DTU 2004)
@@ -16,7 +16,7 @@ units (kg, N s/m, N/m).
 
 with :math:`S_k = \sin(\omega t + k\pi/2)`, :math:`C_k = \cos(\omega t + k\pi/2)` and
 :math:`\hat S_k = 1961 + 0.102\omega^2 - 16.85 S_k`, k = 0..3 (matrices as printed in
-seed 002, Sec. 3).  State :math:`x = [q; \dot q]` (12 states), disturbance
+Camino & Santos 2018, Sec. 3).  State :math:`x = [q; \dot q]` (12 states), disturbance
 :math:`B_w = [0; M^{-1}]` (6 force inputs), control :math:`B_u = [0; M^{-1}Q_u]`
 (6 actuators), performance output (Sec. 4)
 
@@ -27,9 +27,9 @@ seed 002, Sec. 3).  State :math:`x = [q; \dot q]` (12 states), disturbance
     D_{zu} = \sqrt{0.1}\begin{bmatrix} 0_{12,6} \\ I_6\end{bmatrix},\quad D_{zw} = 0 .
 
 Parameters ``alpha`` and ``beta`` scale the mass and damping matrices exactly
-(:math:`M \to \alpha M`, :math:`D \to \beta D`, seed 002 Sec. 2.3 and Figs 5--7).
+(:math:`M \to \alpha M`, :math:`D \to \beta D`, Camino & Santos 2018, Sec. 2.3 and Figs 5--7).
 
-Published figures (seed 002): open-loop characteristic exponents
+Published figures (Camino & Santos 2018): open-loop characteristic exponents
 -0.5253±0.6891j, -0.5605±12.8302j, -1.6028±11.8287j, -2.4885±12.5150j,
 -2.4885±12.5148j, -2.5467±9.2207j (imaginary parts modulo 2π/T = 10π);
 open-loop H2 norm 39.5693; closed-loop H2 norm with the periodic H2 state feedback
@@ -47,7 +47,7 @@ __all__ = ["PERIOD", "OMEGA", "PUBLISHED", "mechanical_model", "system"]
 PERIOD = 0.2
 OMEGA = 2.0 * np.pi / PERIOD
 
-#: Numbers printed in seed 002 (for reports and tests that compare with the paper).
+#: Numbers printed in Camino & Santos 2018 (for reports and tests that compare with the paper).
 PUBLISHED = {
     "exponents": [
         complex(-0.5253, 0.6891),
@@ -69,7 +69,7 @@ def _sc(t):
 
 
 def mass(t):
-    """M(t), kg (seed 002, Sec. 3)."""
+    """M(t), kg (Camino & Santos 2018, Sec. 3)."""
     t, s, c = _sc(t)
     m = np.zeros(t.shape + (6, 6))
     m[..., 0, 0], m[..., 1, 1] = 10.99, 9.09
@@ -81,7 +81,7 @@ def mass(t):
 
 
 def damping(t):
-    """D(t), N s/m, including the gyroscopic hub-blade coupling (seed 002, Sec. 3)."""
+    """D(t), N s/m, including the gyroscopic hub-blade coupling (Camino & Santos 2018, Sec. 3)."""
     t, s, c = _sc(t)
     d = np.zeros(t.shape + (6, 6))
     d[..., 0, 0], d[..., 1, 1] = 1.2, 1.5
@@ -93,7 +93,7 @@ def damping(t):
 
 
 def stiffness(t):
-    """S(t), N/m, including the centrifugal stiffening of the blades (seed 002, Sec. 3)."""
+    """S(t), N/m, including the centrifugal stiffening of the blades (Camino & Santos 2018, Sec. 3)."""
     t, s, c = _sc(t)
     k_ = np.zeros(t.shape + (6, 6))
     k_[..., 0, 0], k_[..., 1, 1] = 6.6e4, 7.7e4
@@ -126,8 +126,8 @@ def system(alpha: float = 1.0, beta: float = 1.0) -> ContinuousPeriodicSystem:
     Parameters
     ----------
     alpha : float
-        Mass scaling, M -> alpha M (> 0; seed 002 sweeps 1e-3..70).
+        Mass scaling, M -> alpha M (> 0; Camino & Santos 2018 sweeps 1e-3..70).
     beta : float
-        Damping scaling, D -> beta D (seed 002 sweeps 0..15).
+        Damping scaling, D -> beta D (Camino & Santos 2018 sweeps 0..15).
     """
     return mechanical_model().to_state_space(alpha=float(alpha), beta=float(beta))

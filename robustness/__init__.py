@@ -1,6 +1,6 @@
 """Robustness of periodic feedback loops: parameter sweeps, stability regions, bounds.
 
-After Camino & Santos, ISMA 2018 (seed 002), Sec. 2.3 and Figs 2--7: a controller
+After Camino & Santos, ISMA 2018, Sec. 2.3 and Figs 2--7: a controller
 designed at the nominal plant is connected to perturbed plants.
 
 * :mod:`robustness.grid` -- parameter axes and tensor grids (``NAME=LO:HI:COUNT``);

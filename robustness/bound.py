@@ -1,4 +1,4 @@
-r"""Trajectory bounds (seed 002, Lemma 7) and white-noise time responses (Figs 2--4).
+r"""Trajectory bounds (Camino & Santos 2018, Lemma 7) and white-noise time responses (Figs 2--4).
 
 Lemma 7 (Camino & Santos, ISMA 2018, after Garcia, Peres & Tarbouriech, CDC 2008).  For
 :math:`\dot x = A(t)x` and :math:`\rho_0 > 0` let
@@ -14,7 +14,7 @@ Since :math:`X(t, t_0) = \Phi(t, t_0)\Phi(t, t_0)^T`,
 any given t for :math:`x(t_0) = \rho_0 v_1` (v_1 the leading right singular vector of
 :math:`\Phi(t, t_0)`).  :func:`trajectory_bound` computes :math:`\Phi(t, t_0)` on a uniform
 grid of P periods from Magnus-6 transition factors of one period
-(:func:`periodic.transition.transition_factors`, rtol = 1e-12), reusing the factors
+(:func:`periodic.linalg.transition.transition_factors`, rtol = 1e-12), reusing the factors
 period after period, and the norms of S random trajectories from the sphere
 :math:`\|x_0\| = \rho_0` (seeded).  The trajectories are propagated independently of
 :math:`\Phi`: a vector recursion with its own transition factors on a grid twice as
@@ -36,10 +36,10 @@ White noise (Figs 2--3).  :func:`white_noise_responses` simulates the open loop 
 and the closed loop (u = K x) driven by the *same* realization of continuous white noise
 w of intensity W (:math:`E[w(t)w(s)^T] = W\delta(t-s)`), from x(0) = 0, exactly at the
 sample times: the two loops are stacked into one system, discretized exactly
-(:func:`periodic.discretize.zoh_discretize`) and its sampled noise is drawn with the
+(:func:`periodic.transforms.discretize.zoh_discretize`) and its sampled noise is drawn with the
 exact covariance :math:`Q_k = \int\Phi(t_{k+1},s)B_wWB_w^T\Phi(t_{k+1},s)^Tds`
-(:func:`periodic.discretize.sampled_noise_covariance`), then propagated by
-:func:`periodic.simulation.white_noise_response`.  The steady-state RMS values predicted
+(:func:`periodic.transforms.discretize.sampled_noise_covariance`), then propagated by
+:func:`periodic.simulation.discrete.white_noise_response`.  The steady-state RMS values predicted
 by the periodic Lyapunov equation :math:`P_{k+1} = \Phi_kP_k\Phi_k^T + Q_k` are returned
 alongside the sample RMS.
 """
@@ -51,11 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem
-from periodic.discrete_lyapunov import periodic_lyapunov_forward
-from periodic.discretize import sampled_noise_covariance, zoh_discretize
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward
+from periodic.transforms.discretize import sampled_noise_covariance, zoh_discretize
 from periodic.errors import InvalidArgumentError
-from periodic.simulation import white_noise_response
-from periodic.transition import transition_factors
+from periodic.simulation.discrete import white_noise_response
+from periodic.linalg.transition import transition_factors
 
 __all__ = [
     "DecreaseCondition",
@@ -274,7 +274,7 @@ def white_noise_responses(
     intensity: float = 100.0,
     seed: int = 0,
 ) -> NoiseResponse:
-    r"""Responses of selected states to white noise on the disturbance inputs (seed 002, Figs 2--3).
+    r"""Responses of selected states to white noise on the disturbance inputs (Camino & Santos 2018, Figs 2--3).
 
     Parameters
     ----------
@@ -287,7 +287,7 @@ def white_noise_responses(
     periods, steps_per_period : int
         Record length and samples per period.
     intensity : float
-        Noise intensity: :math:`W = \mathrm{intensity}\cdot I` (seed 002: 100).
+        Noise intensity: :math:`W = \mathrm{intensity}\cdot I` (Camino & Santos 2018: 100).
     seed : int
         Seed of the noise.
 

@@ -1,13 +1,13 @@
 r"""The fixed controller of a robustness study and the closed loops it makes.
 
 A robustness sweep keeps the controller fixed -- the periodic state feedback
-:math:`u = K(t)x` designed at the nominal plant (seed 002, Sec. 2.3: "the feedback
+:math:`u = K(t)x` designed at the nominal plant (Camino & Santos 2018, Sec. 2.3: "the feedback
 connection of each uncertain open-loop model with the H2 controller") -- and varies the
 plant.  The gain is stored as it is saved by ``pstudio design --save``:
 
 * continuous time: samples :math:`K_j = K(jT/M)`, j = 0..M-1, on a uniform grid of the
   period; between samples K(t) is their trigonometric interpolant
-  (:class:`periodic.continuous_riccati.TrigonometricInterpolant`), which converges
+  (:class:`periodic.equations.continuous_riccati.TrigonometricInterpolant`), which converges
   geometrically for the smooth periodic gains of a periodic Riccati design;
 * discrete time: the N gains :math:`K_k`.
 
@@ -23,8 +23,8 @@ from typing import Mapping
 import numpy as np
 
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem
-from periodic.closed_loop import state_feedback_loop
-from periodic.continuous_riccati import TrigonometricInterpolant
+from periodic.transforms.closed_loop import state_feedback_loop
+from periodic.equations.continuous_riccati import TrigonometricInterpolant
 from periodic.errors import InvalidArgumentError
 
 __all__ = ["StateFeedbackGain"]
@@ -68,8 +68,8 @@ class StateFeedbackGain:
 
     @classmethod
     def from_design(cls, design: Mapping, source: str = "") -> "StateFeedbackGain":
-        """From the arrays of a design file (``studio.design_job.load_design``) or a
-        :class:`periodic.design.DesignResult` ``controller`` dict plus ``time``/``period``.
+        """From the arrays of a design file (``studio.commands.design.load_design``) or a
+        :class:`periodic.design.certificate.DesignResult` ``controller`` dict plus ``time``/``period``.
 
         Raises
         ------

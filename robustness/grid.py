@@ -5,7 +5,7 @@ A sweep evaluates the closed loop at every point of a tensor grid
 outermost (C order), as in the ``pstudio sweep`` JSON contract (DESIGN.md).  An axis is
 written on the command line as ``NAME=LO:HI:COUNT`` (``COUNT`` points evenly spaced
 from ``LO`` to ``HI``, both included) or ``NAME=log:LO:HI:COUNT`` (geometric spacing,
-``0 < LO``), e.g. the mass/damping box of seed 002, Sec. 4:
+``0 < LO``), e.g. the mass/damping box of Camino & Santos 2018, Sec. 4:
 ``alpha=0.001:70:15 beta=0:15:11``.
 
 Points are numbered in C order and cut into consecutive chunks of ``chunk_size``

@@ -1,6 +1,6 @@
 r"""Closed-loop Floquet multipliers of a mechanical family under exact mass/damping scaling.
 
-For a second-order periodic model (DESIGN.md; seed 002, Secs. 2.3 and 3)
+For a second-order periodic model (DESIGN.md; Camino & Santos 2018, Secs. 2.3 and 3)
 
 .. math::
 
@@ -21,11 +21,11 @@ G and H are evaluated once on the Gauss--Legendre nodes of the Magnus steps (one
 factorization of M(t) per node for the whole sweep); the generator of any grid point is
 then a scalar combination, and the monodromy factors of a whole batch of points come
 from one batched sixth-order Magnus integration (the scheme of
-:mod:`periodic.transition`: Blanes, Casas & Ros, BIT 40, 2000).  Its step exponentials
+:mod:`periodic.linalg.transition`: Blanes, Casas & Ros, BIT 40, 2000).  Its step exponentials
 are small (the steps are balanced, see below), so they are evaluated by a degree-19
 Taylor polynomial with scaling and squaring (:func:`_expm_taylor`), which needs no
 linear solve and runs about twice as fast on these batches as the Pade form of
-:func:`periodic.expm.expm_batched`.
+:func:`periodic.linalg.expm.expm_batched`.
 
 Accuracy control (per point).  The period is cut into ``factors`` equal sub-intervals
 whose transition matrices :math:`\Phi_k` are the monodromy factors.  Starting from
@@ -34,7 +34,7 @@ whose transition matrices :math:`\Phi_k` are the monodromy factors.  Starting fr
 (the quantity the sweep reports), the error of the finer result is estimated as
 :math:`\delta_S/63` once the changes shrink at the sixth-order rate
 (:math:`\delta_{S/2} \ge 40\,\delta_S`) and as :math:`\delta_S` before that (the rule of
-:func:`periodic.transition.transition_factors`).  A point is finished when the estimated
+:func:`periodic.linalg.transition.transition_factors`).  A point is finished when the estimated
 error of :math:`\gamma` is below ``atol + rtol * gamma`` and the two results agree to
 1 % at least (so that two wrong coarse results cannot pass the absolute test together).
 Stiff points -- small :math:`\alpha`, where the frozen-time spectrum grows like
@@ -51,10 +51,10 @@ leaves the multipliers unchanged and keeps positions and velocities on comparabl
 scales, so that the exponentials need little scaling and squaring.
 
 Spectrum.  The factors are reduced orthogonally to one pencil
-(:func:`periodic.reduction.reduce_periodic_pencil`, batched over the points) and the
+(:func:`periodic.linalg.reduction.reduce_periodic_pencil`, batched over the points) and the
 multipliers are its generalized eigenvalues (one QZ per point), so the monodromy is never
 formed.  This is accurate for the largest multipliers -- the spectral radius
-:math:`\gamma = \max_i|\mu_i|` of seed 002, Figs 5--7 -- while multipliers many orders of
+:math:`\gamma = \max_i|\mu_i|` of Camino & Santos 2018, Figs 5--7 -- while multipliers many orders of
 magnitude below :math:`\gamma` carry only absolute accuracy (relative to :math:`\gamma`).
 Few factors (default 4) are used: for the stiff points each factor is strongly
 contracting, and reducing many of them drives both matrices of the pencil towards
@@ -72,9 +72,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from periodic.errors import InvalidArgumentError
-from periodic.reduction import reduce_periodic_pencil
+from periodic.linalg.reduction import reduce_periodic_pencil
 from periodic.systems import MechanicalSystem
-from periodic.transition import magnus6_omega
+from periodic.linalg.transition import magnus6_omega
 
 __all__ = ["MechanicalSpectra", "ScaledMechanicalLoop"]
 
@@ -126,7 +126,7 @@ def _expm_taylor(A: np.ndarray) -> np.ndarray:
     Paterson--Stockmeyer form (SIAM J. Comput. 2, 1973) with :math:`X^2, X^3, X^4`:
     :math:`p = B_0 + X^4(B_1 + X^4(B_2 + X^4(B_3 + X^4B_4)))`,
     :math:`B_j = \sum_{i<4} X^i/(4j+i)!` -- 7 matrix products and no solve (the Pade form
-    of :func:`periodic.expm.expm_batched` spends about half its time in the batched solve
+    of :func:`periodic.linalg.expm.expm_batched` spends about half its time in the batched solve
     of its 12 x 12 systems).  Every operation acts on each matrix separately, so a
     matrix's result does not depend on the rest of the batch.
     """
@@ -158,7 +158,7 @@ def _expm_taylor(A: np.ndarray) -> np.ndarray:
 
 
 def _magnus6_exponentials(a1: np.ndarray, a2: np.ndarray, a3: np.ndarray) -> np.ndarray:
-    r""":math:`e^{\Omega}` of :func:`periodic.transition.magnus6_omega` for every step of the batch."""
+    r""":math:`e^{\Omega}` of :func:`periodic.linalg.transition.magnus6_omega` for every step of the batch."""
     omega = magnus6_omega(a1, a2, a3)
     n = omega.shape[-1]
     return _expm_taylor(omega.reshape(-1, n, n)).reshape(omega.shape)

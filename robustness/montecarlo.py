@@ -13,9 +13,9 @@ KIND          distribution of the parameter                   A, B
 ============  ==============================================  ====================
 
 e.g. ``alpha=lognormal:1:0.3 beta=uniform:0.5:2`` for the rotor blade's mass and
-damping scalings (seed 002, Sec. 2.3).  For every sample the closed-loop spectral radius
-:math:`\gamma` and, by default, the closed-loop H2 norm (mean convention, seed 002
-Lemma 5, via :func:`periodic.h2.h2_norm`; ``inf`` for an unstable loop) are computed by
+damping scalings (Camino & Santos 2018, Sec. 2.3).  For every sample the closed-loop spectral radius
+:math:`\gamma` and, by default, the closed-loop H2 norm (mean convention, Camino & Santos 2018
+Lemma 5, via :func:`periodic.analysis.h2.h2_norm`; ``inf`` for an unstable loop) are computed by
 the sweep machinery (:func:`robustness.sweep.run_sweep`: chunks on disk, resumable,
 local processes or Dask).  The summary gives the fraction of stable samples (with a
 95 % Wilson score interval) and empirical quantiles of the H2 norm over *all* samples,
@@ -33,7 +33,7 @@ import numpy as np
 
 from periodic.errors import InvalidArgumentError
 
-from .sweep import SweepSpec, run_sweep
+from robustness.sweep import SweepSpec, run_sweep
 
 __all__ = ["Distribution", "parse_distribution", "SampleSet", "MonteCarloResult", "monte_carlo"]
 

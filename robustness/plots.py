@@ -1,4 +1,4 @@
-r"""Figures of a robustness study, after seed 002 (Camino & Santos, ISMA 2018), Sec. 4.
+r"""Figures of a robustness study, after Camino & Santos (ISMA 2018), Sec. 4.
 
 * :func:`plot_gamma_surface` -- the surface :math:`\gamma(\alpha, \beta)` (Fig. 5) with the
   plane :math:`\gamma = 1`;
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .store import atomic_path
+from robustness.store import atomic_path
 
 __all__ = [
     "plot_gamma_surface",
@@ -94,7 +94,7 @@ def _surface(ax, X, Y, G):
 
 
 def plot_gamma_surface(dataset, path) -> Path:
-    """The closed-loop spectral radius over the first two parameters (seed 002, Fig. 5)."""
+    """The closed-loop spectral radius over the first two parameters (Camino & Santos 2018, Fig. 5)."""
     x, y, xv, yv, G, note = _plane(dataset)
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     fig = _figure((7.5, 5.5))
@@ -108,7 +108,7 @@ def plot_gamma_surface(dataset, path) -> Path:
 
 
 def plot_stability_region(dataset, path) -> Path:
-    """Stable (gamma < 1) and unstable parts of the parameter plane (seed 002, Fig. 7)."""
+    """Stable (gamma < 1) and unstable parts of the parameter plane (Camino & Santos 2018, Fig. 7)."""
     from matplotlib.colors import ListedColormap
 
     x, y, xv, yv, G, note = _plane(dataset)
@@ -125,7 +125,7 @@ def plot_stability_region(dataset, path) -> Path:
 
 
 def plot_gamma_zoom(dataset, path) -> Path:
-    """The gamma surface in the box around the stability boundary (seed 002, Fig. 6)."""
+    """The gamma surface in the box around the stability boundary (Camino & Santos 2018, Fig. 6)."""
     x, y, xv, yv, G, note = _plane(dataset)
     rs, cs = boundary_box(G)
     X, Y = np.meshgrid(xv[rs], yv[cs], indexing="ij")
@@ -167,7 +167,7 @@ def plot_sweep(dataset, out_dir) -> dict[str, Path]:
 
 
 def plot_trajectory_bound(bound, path, *, max_curves: int = 100) -> Path:
-    """Lemma 7 bound and trajectory norms (seed 002, Fig. 4)."""
+    """Lemma 7 bound and trajectory norms (Camino & Santos 2018, Fig. 4)."""
     fig = _figure((7.5, 4.5))
     ax = fig.add_subplot()
     for k, norms in enumerate(bound.norms[:max_curves]):

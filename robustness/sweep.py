@@ -1,11 +1,11 @@
 r"""Robustness sweeps: closed-loop Floquet multipliers over a set of plant parameters.
 
-Seed 002, Sec. 2.3 and Figs 5--7: the controller :math:`u = K(t)x` designed at the
+Camino & Santos 2018, Sec. 2.3 and Figs 5--7: the controller :math:`u = K(t)x` designed at the
 nominal plant is connected to every plant of a parameter set, and the closed-loop
 stability margin :math:`\gamma = \max_i|\mu_i|` (spectral radius of the closed-loop
 monodromy; stable iff :math:`\gamma < 1`) is computed at every point, with the
 multipliers :math:`\mu_i` and, optionally, the closed-loop H2 norm (mean convention,
-seed 002 Lemma 5; ``inf`` for an unstable loop).
+Camino & Santos 2018, Lemma 5; ``inf`` for an unstable loop).
 
 Two evaluation paths, chosen by the caller through :class:`SweepSpec`:
 
@@ -15,7 +15,7 @@ Two evaluation paths, chosen by the caller through :class:`SweepSpec`:
   tables computed once, batched Magnus-6 with per-point step doubling, batched pencil
   reduction, QZ per point);
 * ``per-point`` -- any plant function ``module:function``: the plant is built at each
-  point and analysed with :func:`periodic.floquet.floquet` (Magnus-6 factors to the
+  point and analysed with :func:`periodic.analysis.floquet.floquet` (Magnus-6 factors to the
   sweep's ``rtol``, periodic Schur).
 
 Either way the points are cut into chunks that are computed by an executor
@@ -38,17 +38,17 @@ from pathlib import Path
 import numpy as np
 
 from periodic.errors import InvalidArgumentError
-from periodic.floquet import floquet
-from periodic.h2 import h2_norm
+from periodic.analysis.floquet import floquet
+from periodic.analysis.h2 import h2_norm
 
-from .controller import StateFeedbackGain
-from .executors import make_executor
-from .mechanical import ScaledMechanicalLoop
-from .store import ChunkStore
+from robustness.controller import StateFeedbackGain
+from robustness.executors import make_executor
+from robustness.mechanical import ScaledMechanicalLoop
+from robustness.store import ChunkStore
 
 __all__ = ["SweepSpec", "SweepResult", "evaluate_chunk", "run_sweep", "assemble_dataset", "resolve"]
 
-#: The parameters of the exact mass/damping scaling (seed 002, Sec. 2.3).
+#: The parameters of the exact mass/damping scaling (Camino & Santos 2018, Sec. 2.3).
 SCALING_PARAMETERS = ("alpha", "beta")
 
 
@@ -90,7 +90,7 @@ class SweepSpec:
         Accuracy target.  Mechanical path: error of gamma below ``atol + rtol * gamma``
         (step doubling, :mod:`robustness.mechanical`; defaults 1e-10 and 0); per-point
         path: relative accuracy ``rtol`` of the transition factors
-        (:func:`periodic.floquet.floquet`).
+        (:func:`periodic.analysis.floquet.floquet`).
     h2 : bool
         Also compute the closed-loop H2 norm at every point (slow: one periodic
         Lyapunov solve per point).
@@ -140,7 +140,7 @@ class SweepSpec:
             "closed-loop generator E + G(t)/alpha + beta H(t)/alpha from node tables; batched Magnus-6 "
             "with per-point step doubling on gamma; batched orthogonal pencil reduction + QZ per point"
             if self.mechanical is not None
-            else "plant built per point; periodic.floquet.floquet (Magnus-6 factors, periodic Schur)"
+            else "plant built per point; periodic.analysis.floquet.floquet (Magnus-6 factors, periodic Schur)"
         )
         return {
             "plant": self.plant,
@@ -429,7 +429,7 @@ def assemble_dataset(store: ChunkStore, points, spec: SweepSpec):
     error_meaning = (
         "estimated absolute error of gamma (step doubling)"
         if spec.mechanical is not None
-        else "estimated relative error of the monodromy factors (periodic.floquet)"
+        else "estimated relative error of the monodromy factors (periodic.analysis.floquet)"
     )
     variables = {
         "spectral_radius": (dims, gamma, {"long_name": "closed-loop spectral radius gamma = max|mu_i|"}),
@@ -449,7 +449,7 @@ def assemble_dataset(store: ChunkStore, points, spec: SweepSpec):
     attrs = {
         "title": f"closed-loop Floquet sweep of {desc['plant_label']}",
         "convention": "mu = eigenvalues of the closed-loop monodromy (u = K x); stable iff gamma < 1",
-        "reference": "Camino & Santos, ISMA 2018 (seed 002), Sec. 2.3 and Figs 5-7",
+        "reference": "Camino & Santos, ISMA 2018, Sec. 2.3 and Figs 5-7",
         "spec": json.dumps(desc, sort_keys=True, default=str),
         "fingerprint": store.fingerprint,
     }

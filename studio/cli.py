@@ -73,7 +73,7 @@ def _print_analysis(r: dict) -> None:
 
 
 def _cmd_analyze(args) -> int:
-    from studio.analysis import analyze
+    from studio.commands.analyze import analyze
     from studio.plant_loader import load_plant, parse_params
 
     system = load_plant(args.plant, parse_params(args.param))
@@ -116,7 +116,7 @@ def _print_design(r: dict) -> None:
 
 
 def _cmd_design(args) -> int:
-    from studio.design_job import robust_box, run_design, save_design, split_params
+    from studio.commands.design import robust_box, run_design, save_design, split_params
     from studio.plant_loader import load_plant, parse_params
 
     options, plant_params = split_params(parse_params(args.param))
@@ -139,7 +139,7 @@ def _cmd_design(args) -> int:
         system = load_plant(args.plant, plant_params)
     result = run_design(system, args.method, options)
     if box is not None and points:
-        from lmi.box_check import check_box
+        from lmi.design.box_check import check_box
 
         check = check_box(
             lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=points, fixed=fixed
@@ -163,7 +163,7 @@ def _print_identify(r: dict) -> None:
 def _cmd_identify(args) -> int:
     from pathlib import Path
 
-    from periodic.identification import identify, load_records, plot_singular_values, save_model
+    from periodic.identification.subspace import identify, load_records, plot_singular_values, save_model
 
     records = load_records(args.data)
     result = identify(records.u, records.y, args.period, args.order, decimate=args.decimate, phase=records.phase)
@@ -178,7 +178,7 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from studio.demo import run_demo
+    from studio.workflows.demo import run_demo
 
     out = run_demo(args.out, progress=sys.stderr)
     print(f"report written to {out}", file=sys.stderr)
@@ -205,7 +205,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=_cmd_analyze)
 
-    from studio.design_job import METHODS
+    from studio.commands.design import METHODS
 
     p = sub.add_parser("design", help="design a periodic controller and certify it")
     p.add_argument("plant", metavar="PLANT", help="built-in name, .npz/.json generalized plant, or module:function")
@@ -232,7 +232,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")
     p.set_defaults(func=_cmd_demo)
 
-    from studio import robustness_commands
+    from studio.commands import robustness as robustness_commands
 
     robustness_commands.register(sub, _emit)
     return parser

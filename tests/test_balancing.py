@@ -1,6 +1,6 @@
-"""periodic.balancing: square-root balancing and balanced truncation of periodic systems.
+"""periodic.analysis.balancing: square-root balancing and balanced truncation of periodic systems.
 
-References: the periodic H2 norm (periodic.h2) of the original system, and the defining
+References: the periodic H2 norm (periodic.analysis.h2) of the original system, and the defining
 property of balanced coordinates (both gramians equal and diagonal), recomputed here
 with the periodic Lyapunov solvers.
 """
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem
-from periodic.balancing import balanced_truncation
-from periodic.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
+from periodic.analysis.balancing import balanced_truncation
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from periodic.errors import InvalidArgumentError, NumericalError
-from periodic.h2 import h2_norm
+from periodic.analysis.h2 import h2_norm
 
 
 def stable_system(seed=0, N=3, n=5):

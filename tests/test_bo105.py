@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem
-from periodic.floquet import floquet
-from periodic.simulation import simulate as simulate_linear
+from periodic.analysis.floquet import floquet
+from periodic.simulation.discrete import simulate as simulate_linear
 from plants import bo105
 from plants.bo105_aero import momentum_inflow, pitt_peters_gain_inverse
 from plants.naca23012 import LIFT_SLOPE, ZERO_LIFT_ANGLE, naca23012_table
@@ -40,7 +40,7 @@ def linear(design):
 
 def test_rotating_frequencies_match_table_1(rotor):
     """Eigenvalues of the nonlinear vacuum model linearized at its equilibrium (precone
-    Coriolis coupling included; not the tuning path) equal seed 000 Table 1 to 1 %."""
+    Coriolis coupling included; not the tuning path) equal Brillante et al. 2016, Table 1 to 1 %."""
     f = bo105.rotating_frequencies(rotor)
     assert f.flap[0] == pytest.approx(1.1, rel=0.01)
     assert f.lag == pytest.approx(0.73, rel=0.01)
@@ -165,7 +165,7 @@ def test_inflow_closed_forms():
 
 
 def test_design_trim_reaches_targets(design):
-    """Seed 000 Sec. 3.1 targets within 2 % (Newton residual ~1e-9), and an independent
+    """Brillante et al. 2016, Sec. 3.1 targets within 2 % (Newton residual ~1e-9), and an independent
     4-blade simulation from the trimmed state stays on the orbit with the same mean loads."""
     assert np.all(design.relative_errors < 0.02)
     assert design.residual < 1e-8
@@ -258,7 +258,7 @@ def test_linearization_matches_nonlinear_response(design, linear):
 
 def test_linear_model_structure(linear, design):
     """Period 140, 8 states, 1 input, 7 outputs; D = 0 exactly (the voltage only drives the
-    torsion acceleration; seed 000: D22 = 0); Floquet-stable; resampled at 28/rev (5 RK4
+    torsion acceleration; Brillante et al. 2016: D22 = 0); Floquet-stable; resampled at 28/rev (5 RK4
     substeps, the same integration step, so the same one-revolution map) the multipliers
     agree to 1e-7; the CLI system keeps [F_z, a_1..a_5]."""
     assert isinstance(linear, DiscretePeriodicSystem)

@@ -1,4 +1,4 @@
-"""Bo105 individual-blade-control workflow (seeds 000/001): identification, blade time shift,
+"""Bo105 individual-blade-control workflow (Brillante et al. 2015, 2016): identification, blade time shift,
 design certificates, the quick end-to-end run and the notebook."""
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem
-from periodic.identification import validate
+from periodic.identification.subspace import validate
 from plants import bo105
-from studio import bo105_closed_loop as cl
-from studio import bo105_models as bm
-from studio import bo105_workflow as wf
+from studio.workflows.bo105 import closed_loop as cl
+from studio.workflows.bo105 import models as bm
+from studio.workflows.bo105 import workflow as wf
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -217,8 +217,8 @@ def test_lmi_methods_match_the_riccati_optimum(tmp_path, capsys, rng):
 
 def test_robust_lmi_box_from_parameter_ranges(capsys, tmp_path):
     from periodic import DiscretePeriodicSystem
-    from periodic.discretize import zoh_discretize
-    from periodic.floquet import floquet
+    from periodic.transforms.discretize import zoh_discretize
+    from periodic.analysis.floquet import floquet
     from plants import mathieu
 
     saved = tmp_path / "robust.npz"
@@ -305,7 +305,7 @@ def test_boolean_for_a_numeric_plant_parameter_is_rejected(capsys):
     ],
 )
 def test_cheap_robustness_options_are_checked_before_the_nominal_design(capsys, monkeypatch, argv, name):
-    import studio.robustness_commands as rc
+    import studio.commands.robustness as rc
 
     def no_design(*_a, **_k):
         raise AssertionError("the nominal design ran before the option check")
@@ -342,8 +342,8 @@ def test_pof_lmi_over_a_parameter_box_is_multi_model(capsys, tmp_path, monkeypat
     assert len(rows) == 3  # centre + 2 corners
     import importlib
 
-    from periodic.closed_loop import static_output_feedback_loop
-    from periodic.h2 import h2_norm
+    from periodic.transforms.closed_loop import static_output_feedback_loop
+    from periodic.analysis.h2 import h2_norm
 
     make = importlib.import_module("box_plants_for_test").plant
     with np.load(saved, allow_pickle=False) as data:

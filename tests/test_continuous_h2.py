@@ -6,7 +6,8 @@ import scipy.linalg as sla
 
 from conftest import rotating_lti
 from periodic import ContinuousPeriodicSystem
-from periodic.continuous_lyapunov import continuous_h2_norm, continuous_periodic_lyapunov
+from periodic.analysis.h2 import continuous_h2_norm
+from periodic.equations.continuous_lyapunov import continuous_periodic_lyapunov
 
 
 def _lti_h2(A0, B0, C0):
@@ -60,7 +61,7 @@ def test_unstable_or_feedthrough_gives_inf():
 
 
 def test_rotor_blade_open_loop_h2_converged():
-    """Seed 002 prints 39.5693; we require agreement between two integration settings."""
+    """Camino & Santos 2018 prints 39.5693; we require agreement between two integration settings."""
     from plants import rotor_blade
 
     ch = rotor_blade.system().performance_channel()

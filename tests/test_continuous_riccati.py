@@ -6,8 +6,8 @@ import scipy.linalg as sla
 
 from conftest import rotating_lti
 from periodic import ContinuousPeriodicSystem, InvalidArgumentError, NotStabilizingError
-from periodic.continuous_riccati import TrigonometricInterpolant, continuous_periodic_riccati
-from periodic.h2_design import h2_state_feedback
+from periodic.equations.continuous_riccati import TrigonometricInterpolant, continuous_periodic_riccati
+from periodic.design.h2_feedback import h2_state_feedback
 
 
 def _plant(A, B2, Cz, r=1.0, B1=None, period=1.0):
@@ -91,7 +91,7 @@ def test_singular_control_weight_is_rejected():
 
 
 def test_rotor_blade_design_reproduces_seed_002():
-    """Seed 002 prints 15.5883; the certificate (closed-loop Lyapunov) must equal the Riccati cost."""
+    """Camino & Santos 2018 prints 15.5883; the certificate (closed-loop Lyapunov) must equal the Riccati cost."""
     from plants import rotor_blade
 
     res = h2_state_feedback(rotor_blade.system())
@@ -114,8 +114,8 @@ def test_prde_gain_is_optimal_among_nearby_periodic_gains():
     """A genuinely periodic plant: perturbing K(t) raises the closed-loop H2 norm, and to
     second order (stationarity), judged by independent closed-loop Lyapunov computations."""
     from plants import mathieu
-    from periodic.closed_loop import state_feedback_loop
-    from periodic.continuous_lyapunov import continuous_h2_norm
+    from periodic.transforms.closed_loop import state_feedback_loop
+    from periodic.analysis.h2 import continuous_h2_norm
 
     plant = mathieu.system(a=1.0, q=0.3, damping=0.05)
     res = h2_state_feedback(plant)

@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from periodic import ContinuousPeriodicSystem, InvalidArgumentError
-from periodic.continuous_simulation import forced_response_continuous, white_noise_response_continuous
+from periodic.simulation.continuous import forced_response_continuous, white_noise_response_continuous
 
 
 def _periodic_scalar():

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem, InvalidArgumentError
-from periodic.closed_loop import dynamic_output_feedback_loop, state_feedback_loop, static_output_feedback_loop
-from periodic.h2 import h2_norm
-from periodic.h2_design import h2_output_feedback, h2_state_feedback
-from periodic.output_feedback import periodic_output_feedback, pof_cost_and_gradient
+from periodic.transforms.closed_loop import dynamic_output_feedback_loop, state_feedback_loop, static_output_feedback_loop
+from periodic.analysis.h2 import h2_norm
+from periodic.design.h2_feedback import h2_output_feedback, h2_state_feedback
+from periodic.design.static_output_feedback import periodic_output_feedback, pof_cost_and_gradient
 
 
 def random_plant(rng, N=5, n=4, mw=3, mu=1, py=2, scale=0.8, D22=False, C2=None):
@@ -113,7 +113,7 @@ def test_pof_with_full_state_measurement_reaches_the_state_feedback_optimum(rng)
 
 def test_pof_stabilizes_an_unstable_plant(rng):
     plant = random_plant(np.random.default_rng(3), scale=1.6)
-    from periodic.floquet import floquet
+    from periodic.analysis.floquet import floquet
 
     assert not floquet(DiscretePeriodicSystem(plant.A)).stable
     res = periodic_output_feedback(plant)

@@ -13,8 +13,8 @@ import pytest
 import scipy.linalg as sla
 
 from periodic import InvalidArgumentError, NumericalError, SelfCheckError
-from periodic import discrete_lyapunov as dl
-from periodic.discrete_lyapunov import (
+from periodic.equations import discrete_lyapunov as dl
+from periodic.equations.discrete_lyapunov import (
     LyapunovReport,
     SingularLyapunovError,
     forward_residuals,

@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from periodic.discrete_riccati import (
+from periodic.equations.discrete_riccati import (
     RiccatiFilterSolution,
     RiccatiSolution,
     periodic_riccati,
     periodic_riccati_filter,
 )
 from periodic.errors import ConvergenceError, InvalidArgumentError, NotStabilizingError
-from periodic.reduction import pencil_log_eigenvalues
+from periodic.linalg.reduction import pencil_log_eigenvalues
 
 
 # -- plants and references ------------------------------------------------------------------

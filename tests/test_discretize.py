@@ -7,8 +7,8 @@ from scipy.signal import cont2discrete
 
 from conftest import assert_same_spectrum
 from periodic import ContinuousPeriodicSystem, InvalidArgumentError
-from periodic.discretize import sampled_noise_covariance, zoh_discretize
-from periodic.floquet import floquet
+from periodic.transforms.discretize import sampled_noise_covariance, zoh_discretize
+from periodic.analysis.floquet import floquet
 
 
 def test_lti_zoh_matches_scipy(rng):

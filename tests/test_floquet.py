@@ -6,7 +6,7 @@ import scipy.linalg as sla
 
 from conftest import assert_same_spectrum, rotating_lti
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem
-from periodic.floquet import floquet
+from periodic.analysis.floquet import floquet
 
 
 def test_switching_system_monodromy_is_a_product_of_exponentials(rng):

@@ -16,9 +16,9 @@ import pytest
 import scipy.linalg as sla
 
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem, InvalidArgumentError
-from periodic import continuous_lyapunov
-from periodic.h2 import H2Norms, h2_norm
-from periodic.lifting import cyclic_reformulation, lift
+from periodic.analysis import h2 as h2_module
+from periodic.analysis.h2 import H2Norms, h2_norm
+from periodic.transforms.lifting import cyclic_reformulation, lift
 
 
 def _random_system(seed, N=5, n=4, m=2, p=3, radius=0.9, feedthrough=True):
@@ -138,7 +138,7 @@ def test_continuous_system_is_delegated(monkeypatch):
         calls.append((system, gramian))
         return 1.25
 
-    monkeypatch.setattr(continuous_lyapunov, "continuous_h2_norm", fake)
+    monkeypatch.setattr(h2_module, "continuous_h2_norm", fake)
     csys = ContinuousPeriodicSystem(np.array([[-1.0]]), np.array([[1.0]]), period=1.0)
     assert h2_norm(csys, gramian="observability") == 1.25
     assert calls == [(csys, "observability")]

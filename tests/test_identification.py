@@ -17,8 +17,8 @@ import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
 from periodic.errors import InvalidArgumentError
-from periodic.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients, multisine
-from periodic.identification import (
+from periodic.identification.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients, multisine
+from periodic.identification.subspace import (
     identify,
     load_records,
     plot_singular_values,
@@ -158,7 +158,7 @@ def test_two_inputs_several_records_with_phases_and_validation():
 def test_narrow_band_input_is_refined_to_full_accuracy(monkeypatch):
     """A 1/rev input makes the B_k regression ill conditioned (cond^2 * eps about 1e-6):
     the normal equations alone would lose digits; the refinement passes recover them."""
-    import periodic.identification as identification
+    import periodic.identification.subspace as identification
 
     passes = []
     original = identification._regression_rows

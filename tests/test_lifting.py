@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem, InvalidArgumentError
-from periodic.floquet import floquet
-from periodic.lifting import cyclic_reformulation, from_statespace, frozen_statespace, lift
+from periodic.analysis.floquet import floquet
+from periodic.transforms.lifting import cyclic_reformulation, from_statespace, frozen_statespace, lift
 
 
 def _system(seed=0, N=3, n=3, m=2, p=2):

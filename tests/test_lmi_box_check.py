@@ -1,4 +1,4 @@
-"""lmi.box_check: a gain checked on a parameter grid.
+"""lmi.design.box_check: a gain checked on a parameter grid.
 
 The grid bookkeeping is checked against per-point evaluations and a hand-computed unstable
 corner; the continuous (sampled) case against an independent ZOH discretization and a
@@ -8,12 +8,12 @@ monodromy product formed in the test.
 import numpy as np
 import pytest
 
-from lmi.box_check import check_box
+from lmi.design.box_check import check_box
 from periodic import DiscretePeriodicSystem
-from periodic.closed_loop import state_feedback_loop
+from periodic.transforms.closed_loop import state_feedback_loop
 from periodic.errors import InvalidArgumentError
-from periodic.floquet import floquet
-from periodic.h2 import h2_norm
+from periodic.analysis.floquet import floquet
+from periodic.analysis.h2 import h2_norm
 
 
 def family(a: float = 1.0, b: float = 1.0) -> DiscretePeriodicSystem:
@@ -54,7 +54,7 @@ def test_bad_arguments_are_named():
 def test_continuous_family_against_the_plain_zoh_discretization():
     """A continuous family (Mathieu) is sampled as the design was; the spectral radius is
     recomputed from zoh_discretize and a monodromy product formed here."""
-    from periodic.discretize import zoh_discretize
+    from periodic.transforms.discretize import zoh_discretize
     from plants import mathieu
 
     K = np.full((6, 1, 2), 0.0)

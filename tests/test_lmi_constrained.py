@@ -1,21 +1,21 @@
-"""H2 state feedback with a control-variance bound (lmi.constrained), against Riccati.
+"""H2 state feedback with a control-variance bound (lmi.design.constrained), against Riccati.
 
 Independent reference: for the bound on the mean-square control the constrained optimum
 is the periodic Riccati design for the cost |z|^2 + lambda |u|^2 whose multiplier lambda
 makes the bound active (convex problem, strong duality); lambda is found here by
-bisection on Riccati designs (periodic.h2_design, no LMI), and the control variances are
+bisection on Riccati designs (periodic.design.h2_feedback, no LMI), and the control variances are
 recomputed from the closed-loop periodic Lyapunov equation.
 """
 
 import numpy as np
 import pytest
 
-from lmi.constrained import control_covariance, control_variance_state_feedback
+from lmi.design.constrained import control_covariance, control_variance_state_feedback
 from lmi.errors import InfeasibleLMIError
 from periodic import DiscretePeriodicSystem
 from periodic.errors import InvalidArgumentError
-from periodic.h2 import h2_norm
-from periodic.h2_design import h2_state_feedback
+from periodic.analysis.h2 import h2_norm
+from periodic.design.h2_feedback import h2_state_feedback
 
 
 def plant(seed=0, N=4, n=3, scale=1.1):
@@ -69,7 +69,7 @@ def test_rotor_blade_sampled_data_bound_equals_the_lagrangian_design():
     """The rotor blade at N = 16 (variance ~1e3 per unit noise, covariance ~1e-3): before the
     control channel was scaled to a unit bound, Clarabel stopped "solved" at a gain 1.8 %
     worse than this optimum, with the bound not active."""
-    from lmi.sampled_data import sampled_data_plant
+    from lmi.design.sampled_data import sampled_data_plant
     from plants import rotor_blade
 
     p = sampled_data_plant(rotor_blade.system(), 16)

@@ -1,8 +1,8 @@
 """Periodic LMI formulations against independent solutions (seeded random plants).
 
-Independent references: periodic Lyapunov equations (periodic.discrete_lyapunov), SciPy's
-Stein solver on the monodromy, the periodic H2 norm (periodic.h2), and the stabilizing
-periodic Riccati solution (periodic.discrete_riccati), at which the formulations are
+Independent references: periodic Lyapunov equations (periodic.equations.discrete_lyapunov), SciPy's
+Stein solver on the monodromy, the periodic H2 norm (periodic.analysis.h2), and the stabilizing
+periodic Riccati solution (periodic.equations.discrete_riccati), at which the formulations are
 evaluated with NumPy -- no solver involved -- before they are solved.
 """
 
@@ -11,7 +11,7 @@ import pytest
 import scipy.linalg as sla
 
 from lmi.errors import InfeasibleLMIError
-from lmi.formulations import (
+from lmi.formulations.state_feedback import (
     compressed_output,
     h2_analysis_lmi,
     lyapunov_stability_lmi,
@@ -19,13 +19,13 @@ from lmi.formulations import (
     state_feedback_dual_lmi,
     state_feedback_riccati_lmi,
 )
-from lmi.solvers import solve_sdp
+from lmi.backends.solvers import solve_sdp
 from periodic import DiscretePeriodicSystem
-from periodic.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from periodic.errors import InvalidArgumentError
-from periodic.h2 import h2_norm
-from periodic.h2_design import h2_state_feedback
-from periodic.lifting import lift
+from periodic.analysis.h2 import h2_norm
+from periodic.design.h2_feedback import h2_state_feedback
+from periodic.transforms.lifting import lift
 
 
 def generalized(rng, N, n, mw, m, scale=1.0, D11=False):
@@ -134,10 +134,10 @@ def test_synthesis_inputs_are_validated(rng):
 
 
 def test_signal_scaling_leaves_the_optimal_gain_and_scales_the_cost(rng):
-    """(s, c) scalings of lmi.scaling: Riccati gain unchanged, H2^2 times (c s)^2, and the
+    """(s, c) scalings of lmi.design.scaling: Riccati gain unchanged, H2^2 times (c s)^2, and the
     balanced optimal gramians of the scaled plant have unit mean diagonal (checked with the
     periodic Riccati and Lyapunov solvers, not with the scaling code)."""
-    from lmi.scaling import balancing_and_signal_scaling, balancing_scaling, scale_signals, scale_states
+    from lmi.design.scaling import balancing_and_signal_scaling, balancing_scaling, scale_signals, scale_states
 
     plant = generalized(rng, 5, 4, 2, 1, scale=1.1, D11=True)
     plant = DiscretePeriodicSystem(plant.A, plant.B * 1e-2, plant.C * 30.0, plant.D, ncon=1)  # tiny X, big P

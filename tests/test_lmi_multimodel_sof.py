@@ -1,7 +1,7 @@
 """Multi-model static output feedback by convex--concave LMI iterations.
 
 One gain F (u = F y) with a worst-case H2 guaranteed cost over several periodic plants of
-different state dimensions (:func:`lmi.static_output_feedback.multimodel_static_output_feedback`).
+different state dimensions (:func:`lmi.design.static_output_feedback.multimodel_static_output_feedback`).
 Every expected value is recomputed here from the closed loops alone: the closed-loop
 matrices are formed in this file, stability from the eigenvalues of the monodromy product
 and the H2 norm (sum over the period) from the periodic Lyapunov equation of the
@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from lmi.designs import run_lmi_design
-from lmi.static_output_feedback import lmi_static_output_feedback, multimodel_static_output_feedback
+from studio.methods.lmi_methods import run_lmi_design
+from lmi.design.static_output_feedback import lmi_static_output_feedback, multimodel_static_output_feedback
 from periodic import DiscretePeriodicSystem
-from periodic.discrete_lyapunov import periodic_lyapunov_forward
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward
 from periodic.errors import InvalidArgumentError, NotStabilizingError
 
 from test_lmi_output_feedback import random_plant
@@ -87,7 +87,7 @@ def test_truncated_steps_are_accepted_on_the_full_models():
 def test_loop_truncation_at_full_order_is_a_change_of_coordinates():
     """order = n: the balanced model is similar to the plant, so its loop has the same H2
     norm and spectral radius (recomputed here); lower orders keep the partition."""
-    from lmi.loop_truncation import loop_balanced_truncation
+    from lmi.design.loop_truncation import loop_balanced_truncation
 
     p = random_plant(np.random.default_rng(8), N=3, n=4, scale=0.5)
     F = np.zeros((3, p.ncon, p.nmeas))
@@ -226,7 +226,7 @@ def test_run_lmi_design_rejects_a_continuous_vertex_for_a_discrete_plant():
 def test_a_later_step_failure_returns_the_last_certified_gain(monkeypatch):
     """A numerical failure after an accepted step ends the iteration there (the gain is
     the last accepted one, certified); a failure of the first step is raised."""
-    import lmi.static_output_feedback as sof
+    import lmi.design.static_output_feedback as sof
     from lmi.errors import InaccurateSolveError
     from periodic.errors import NumericalError
 

@@ -1,7 +1,7 @@
 """LMI output feedback: dynamic (Scherer--Gahinet) and static (convex--concave iterations).
 
-References: the two-Riccati current-estimator compensator (periodic.h2_design) for the
-dynamic design; the Varga--Pieters gradient design (periodic.output_feedback) and the
+References: the two-Riccati current-estimator compensator (periodic.design.h2_feedback) for the
+dynamic design; the Varga--Pieters gradient design (periodic.design.static_output_feedback) and the
 ordering state feedback <= dynamic <= static output feedback for the static design.  Every
 design is certified from its closed loop (periodic Lyapunov equations).
 """
@@ -11,13 +11,13 @@ import json
 import numpy as np
 import pytest
 
-from lmi.designs import run_lmi_design
-from lmi.output_feedback import lmi_output_feedback
-from lmi.static_output_feedback import lmi_static_output_feedback
+from studio.methods.lmi_methods import run_lmi_design
+from lmi.design.output_feedback import lmi_output_feedback
+from lmi.design.static_output_feedback import lmi_static_output_feedback
 from periodic import DiscretePeriodicSystem
 from periodic.errors import InvalidArgumentError, NotStabilizingError
-from periodic.h2_design import h2_output_feedback, h2_state_feedback
-from periodic.output_feedback import periodic_output_feedback
+from periodic.design.h2_feedback import h2_output_feedback, h2_state_feedback
+from periodic.design.static_output_feedback import periodic_output_feedback
 
 
 def random_plant(rng, N=5, n=4, mw=3, mu=1, py=2, scale=0.8, D22=False):

@@ -12,8 +12,8 @@ import pytest
 
 from lmi.errors import InaccurateSolveError, InfeasibleLMIError
 from lmi.problem import LMI, SDP, Variable, trace
-from lmi.solvers import solve_sdp
-from lmi.sparse_clarabel import compile_sdp
+from lmi.backends.solvers import solve_sdp
+from lmi.backends.sparse_clarabel import compile_sdp
 from periodic.errors import InvalidArgumentError, NumericalError
 
 
@@ -113,7 +113,7 @@ def test_typed_failures():
 def test_a_solve_that_would_not_fit_in_memory_is_refused(monkeypatch):
     """The memory estimate (64 B per entry of sum t_i^2 of the PSD cones) against the
     available memory; patched small here so that a tiny problem trips it."""
-    import lmi.solvers as solvers
+    import lmi.backends.solvers as solvers
     from lmi.errors import ProblemTooLargeError
 
     X = Variable.sym("X", 3)
@@ -131,8 +131,8 @@ def test_a_solve_that_would_not_fit_in_memory_is_refused(monkeypatch):
 def test_the_fully_lifted_lmi_of_a_long_period_is_refused_before_it_runs():
     """N = 100 lifted over the whole period has blocks of sizes 1..N+n (about 37 GiB of
     KKT blocks); the estimate alone says so -- nothing is solved here."""
-    from lmi.formulations import state_feedback_riccati_lmi
-    from lmi.solvers import estimated_memory
+    from lmi.formulations.state_feedback import state_feedback_riccati_lmi
+    from lmi.backends.solvers import estimated_memory
     from periodic import DiscretePeriodicSystem
 
     rng = np.random.default_rng(0)

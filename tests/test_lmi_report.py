@@ -10,7 +10,7 @@ import re
 
 import pytest
 
-from studio.lmi_report import lmi_report_section
+from studio.workflows.lmi_report import lmi_report_section
 
 
 def _table(lines, header):

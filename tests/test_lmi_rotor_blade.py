@@ -2,9 +2,9 @@
 
 What is compared: the continuous-time H2 norm (mean convention) of the sampled-data loop
 (continuous plant, ZOH control, sampled state, N samples per period), computed as the
-discrete H2 norm of the exact sampled-data plant (lmi.sampled_data), against the
+discrete H2 norm of the exact sampled-data plant (lmi.design.sampled_data), against the
 continuous-time optimum of the periodic Riccati differential equation
-(periodic.h2_design.h2_state_feedback, an independent solver: Hamiltonian multiple
+(periodic.design.h2_feedback.h2_state_feedback, an independent solver: Hamiltonian multiple
 shooting), 15.5894202839.  The sampled-data optimum exceeds it by O(1/N) (the ZOH
 intersample loss), which the test shows.
 """
@@ -14,15 +14,15 @@ import json
 import numpy as np
 import pytest
 
-from lmi.designs import run_lmi_design
+from studio.methods.lmi_methods import run_lmi_design
 from lmi.errors import InfeasibleLMIError
-from lmi.robust import robust_state_feedback
-from lmi.sampled_data import sampled_data_plant
+from lmi.design.robust import robust_state_feedback
+from lmi.design.sampled_data import sampled_data_plant
 from periodic import DiscretePeriodicSystem
-from periodic.discretize import zoh_discretize
-from periodic.floquet import floquet
-from periodic.h2 import h2_norm
-from periodic.h2_design import h2_state_feedback
+from periodic.transforms.discretize import zoh_discretize
+from periodic.analysis.floquet import floquet
+from periodic.analysis.h2 import h2_norm
+from periodic.design.h2_feedback import h2_state_feedback
 from plants import rotor_blade
 
 BOX = {"alpha": (0.8, 1.25), "beta": (0.5, 2.0)}
@@ -84,7 +84,7 @@ def test_one_vertex_guaranteed_cost_is_the_riccati_optimum_at_n28():
     discrete Riccati optimum of the sampled-data plant (independent solver) from above.
 
     At N = 28 the sampled-data covariance is about 1e-3, so without the disturbance /
-    performance normalization of lmi.scaling the solver's absolute tolerance let the
+    performance normalization of lmi.design.scaling the solver's absolute tolerance let the
     "guarantee" fall 1.0e-6 (relative) below the optimum, and on the four corners of the
     box alpha in [0.9, 1.1], beta in [0.8, 1.2] a corner exceeded its guarantee by 2.3 %.
     """

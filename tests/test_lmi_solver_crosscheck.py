@@ -1,6 +1,6 @@
 """The robust and the dynamic output-feedback LMIs solved by different solvers.
 
-Independent references: the two-Riccati compensator (periodic.h2_design) for the dynamic
+Independent references: the two-Riccati compensator (periodic.design.h2_feedback) for the dynamic
 LMI; for the robust LMI with one vertex, the periodic Riccati optimum (the dilated LMI is
 exact with G = X).  Solvers: Clarabel on the directly assembled sparse data, Clarabel and
 CVXOPT through cvxpy (interior point, 1e-6 relative reached here) and SCS (first order,
@@ -11,10 +11,10 @@ recovery needs interior-point accuracy).
 import numpy as np
 import pytest
 
-from lmi.output_feedback import lmi_output_feedback
-from lmi.robust import robust_state_feedback
+from lmi.design.output_feedback import lmi_output_feedback
+from lmi.design.robust import robust_state_feedback
 from periodic import DiscretePeriodicSystem
-from periodic.h2_design import h2_output_feedback, h2_state_feedback
+from periodic.design.h2_feedback import h2_output_feedback, h2_state_feedback
 
 
 def plant(rng, N=3, n=3, mw=2, m=1, py=1, shift=0.0):
@@ -63,7 +63,7 @@ def test_two_vertex_robust_lmi_clarabel_and_cvxopt_agree():
 
 def test_one_vertex_robust_lmi_with_feedthrough_and_bad_scales():
     """D11 != 0 and badly scaled B1 / C1 (covariance ~1e-4, weights ~1e3): the signal
-    normalization of lmi.scaling must map the guaranteed cost back exactly -- it equals
+    normalization of lmi.design.scaling must map the guaranteed cost back exactly -- it equals
     the periodic Riccati optimum (independent solver)."""
     rng = np.random.default_rng(21)
     p = plant(rng)

@@ -1,6 +1,6 @@
 """LMI H2 state feedback against the periodic Riccati optimum (seeded random plants).
 
-The reference is the stabilizing periodic Riccati solution (periodic.h2_design, an
+The reference is the stabilizing periodic Riccati solution (periodic.design.h2_feedback, an
 independent algorithm: orthogonal pencil reduction and QZ).  Costs are compared through the
 *certified* closed-loop H2 norms (periodic Lyapunov equations of the closed loop): gains
 from an interior-point solve agree only to ~1e-4, but the closed-loop cost is stationary in
@@ -12,12 +12,12 @@ import json
 import numpy as np
 import pytest
 
-from lmi.designs import run_lmi_design
+from studio.methods.lmi_methods import run_lmi_design
 from lmi.errors import InfeasibleLMIError
-from lmi.state_feedback import lmi_state_feedback
+from lmi.design.state_feedback import lmi_state_feedback
 from periodic import DiscretePeriodicSystem
 from periodic.errors import InvalidArgumentError, NumericalError
-from periodic.h2_design import h2_state_feedback
+from periodic.design.h2_feedback import h2_state_feedback
 
 
 def generalized(rng, N, n, mw, m, scale=1.2):

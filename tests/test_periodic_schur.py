@@ -1,4 +1,4 @@
-"""Tests of periodic.periodic_schur: the periodic real Schur decomposition.
+"""Tests of periodic.linalg.periodic_schur: the periodic real Schur decomposition.
 
 Every expected value is either known in closed form (factors built as
 A_k = Q_{k+1} C_k Q_k^T with orthogonal Q_k, Q_K = Q_0, so that the product is
@@ -9,14 +9,16 @@ scipy.linalg.schur of an explicitly formed, well-conditioned product).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-import periodic.periodic_schur as ps
+import periodic.linalg.periodic_schur as ps
 from periodic.errors import ConvergenceError, InvalidArgumentError, SelfCheckError
-from periodic.periodic_schur import (
+from periodic.linalg.periodic_schur import (
     PeriodicSchur,
     periodic_log_eigenvalues,
     periodic_schur,
@@ -383,6 +385,14 @@ def test_slicot_issue_3_repeated_matrix(P):
 # -- singular factors ---------------------------------------------------------------------
 
 
+def assert_rounding_level_zeros(logs, A, c=100.0):
+    """Each log-eigenvalue is -inf (exact zero) or at most log(c n eps prod_k |A_k|_2)."""
+    n = A.shape[1]
+    bound = math.log(c * n * EPS) + float(np.sum(np.log(np.linalg.norm(A, 2, axis=(1, 2)))))
+    for z in logs:
+        assert z.real == -np.inf or z.real <= bound, (z, bound)
+
+
 @pytest.mark.parametrize("K, singular", [(1, 0), (3, 0), (3, 1), (3, 2), (5, 3)])
 def test_singular_factor_gives_exact_zero_eigenvalue(K, singular):
     rng = np.random.default_rng(100 + 10 * K + singular)
@@ -394,7 +404,13 @@ def test_singular_factor_gives_exact_zero_eigenvalue(K, singular):
     S = periodic_schur(A)
     assert_periodic_schur_form(A, S)
     logs = periodic_log_eigenvalues(A)
-    assert logs[-1] == complex(-np.inf, 0.0)
+    # u @ diag(s) @ vt with s[-1] = 0 is singular only up to rounding, so the zero
+    # eigenvalue may come out as exactly zero (-inf log, when the factor is deflated) or
+    # as a rounding-level value.  Backward stability of the periodic QR bounds it: the
+    # computed eigenvalues are exact for factors A_k + E_k, |E_k| <= c n eps |A_k|, so the
+    # zero moves by at most about c n eps prod_k |A_k| (c = 100 leaves room for the
+    # eigenvalue's condition number, which is O(1) for these well-conditioned factors).
+    assert_rounding_level_zeros(logs[-1:], A)
     assert np.isfinite(logs[:-1]).all()
     # The nonzero eigenvalues: eigvals of the explicit product (independent), whose
     # eigenvalue of smallest modulus is the rounding-level image of the zero.
@@ -419,7 +435,8 @@ def test_zero_and_rank_deficient_factors():
     S = periodic_schur(A)
     assert_periodic_schur_form(A, S)
     logs = periodic_log_eigenvalues(A)
-    assert np.all(logs[-2:] == complex(-np.inf, 0.0)) and np.isfinite(logs[:-2]).all()
+    assert_rounding_level_zeros(logs[-2:], A)  # singular up to rounding: see the test above
+    assert np.isfinite(logs[:-2]).all()
     reference = np.linalg.eigvals(explicit_product(A))
     reference = reference[np.argsort(np.abs(reference))][2:]
     assert_eigenvalues_match(logs[:-2], reference, rtol=1e-10)

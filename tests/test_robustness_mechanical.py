@@ -6,7 +6,7 @@ References:
 * scipy ``solve_ivp`` DOP853 at rtol = atol = 1e-12 of dPhi/dt = A_cl(t) Phi over one
   period, ``numpy.linalg.eigvals`` of the monodromy (an explicit Runge--Kutta method
   with its own error control: independent of the Magnus integrator);
-* :func:`periodic.floquet.floquet` (the per-point path: Magnus factors to rtol 1e-12
+* :func:`periodic.analysis.floquet.floquet` (the per-point path: Magnus factors to rtol 1e-12
   and periodic Schur);
 * the certificate of the nominal design (closed-loop spectral radius).
 """
@@ -40,11 +40,11 @@ def test_gamma_against_dop853(loop):
     for (alpha, beta), gamma in zip(points, res.spectral_radius):
         ref = np.max(np.abs(np.linalg.eigvals(closed_loop_monodromy_dop853(alpha, beta, nominal_gain()))))
         assert gamma == pytest.approx(ref, rel=1e-8)
-    assert res.spectral_radius[0] > 1.0  # alpha = 40 at zero damping is unstable (seed 002, Fig. 5)
+    assert res.spectral_radius[0] > 1.0  # alpha = 40 at zero damping is unstable (Camino & Santos 2018, Fig. 5)
 
 
 def test_multipliers_and_nominal_against_periodic_floquet(loop):
-    from periodic.floquet import floquet
+    from periodic.analysis.floquet import floquet
 
     res = loop.spectra([1.0, 0.5], [1.0, 2.0])
     gain = nominal_gain()
@@ -65,7 +65,7 @@ def test_stiff_points_get_more_steps_and_small_gamma(loop):
     res = loop.spectra([1e-3, 1.0, 70.0], [0.0, 0.0, 0.0])
     assert np.all(res.converged)
     assert res.steps[0] > res.steps[1] >= res.steps[2]
-    # alpha = 1e-3: the velocity feedback divided by alpha damps every mode (seed 002: stable for small alpha)
+    # alpha = 1e-3: the velocity feedback divided by alpha damps every mode (Camino & Santos 2018: stable for small alpha)
     assert res.spectral_radius[0] < 1e-15
     assert np.all(res.error_estimate <= 1e-10 * res.spectral_radius)  # relative, even at gamma ~ 1e-21
     fast = ScaledMechanicalLoop(rotor_blade.mechanical_model(), nominal_gain(), atol=1e-14).spectra([1e-3], [0.0])

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from periodic.floquet import floquet
-from periodic.h2 import h2_norm
-from periodic.h2_design import h2_state_feedback
+from periodic.analysis.floquet import floquet
+from periodic.analysis.h2 import h2_norm
+from periodic.design.h2_feedback import h2_state_feedback
 from plants import mathieu, rotor_blade
 from robustness.controller import StateFeedbackGain
 from robustness.montecarlo import SampleSet, monte_carlo, parse_distribution

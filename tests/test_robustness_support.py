@@ -3,7 +3,7 @@
 * :func:`nominal_design` -- the rotor-blade H2 (Riccati) design, computed once per test
   session and saved as ``pstudio design --save`` would;
 * :func:`pstudio` -- ``studio.cli.main`` with the ``sweep``/``bound`` commands of
-  :mod:`studio.robustness_commands` registered (until the lead wires them into the
+  :mod:`studio.commands.robustness` registered (until the lead wires them into the
   parser, this adds them; afterwards it is plain ``main``).
 """
 
@@ -22,9 +22,9 @@ TESTS_DIR = Path(__file__).resolve().parent
 @functools.lru_cache(maxsize=None)
 def nominal_design() -> Path:
     """Path of the saved nominal rotor-blade design (one Riccati solve per session)."""
-    from periodic.h2_design import h2_state_feedback
+    from periodic.design.h2_feedback import h2_state_feedback
     from plants import rotor_blade
-    from studio.design_job import save_design
+    from studio.commands.design import save_design
 
     result = h2_state_feedback(rotor_blade.system())
     folder = Path(tempfile.mkdtemp(prefix="pstudio-robustness-"))
@@ -33,7 +33,7 @@ def nominal_design() -> Path:
 
 def nominal_gain():
     from robustness.controller import StateFeedbackGain
-    from studio.design_job import load_design
+    from studio.commands.design import load_design
 
     return StateFeedbackGain.from_design(load_design(nominal_design()), source="nominal")
 
@@ -41,7 +41,7 @@ def nominal_gain():
 def pstudio(argv: list[str]) -> int:
     """``studio.cli.main`` with the robustness commands registered."""
     import studio.cli as cli
-    from studio import robustness_commands
+    from studio.commands import robustness as robustness_commands
 
     original = cli._build_parser
 
@@ -73,7 +73,7 @@ def closed_loop_monodromy_dop853(alpha: float, beta: float, gain, rtol: float = 
 
     A_cl is built the way a user would: the plant from ``rotor_blade.system(alpha, beta)``
     (its own state-space construction) closed with K(t) by
-    :func:`periodic.closed_loop.state_feedback_loop`.
+    :func:`periodic.transforms.closed_loop.state_feedback_loop`.
     """
     from scipy.integrate import solve_ivp
 

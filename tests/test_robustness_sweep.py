@@ -1,4 +1,4 @@
-"""``pstudio sweep``: the JSON contract, the seed 002 finding, chunked/resumable runs, executors."""
+"""``pstudio sweep``: the JSON contract, the Camino & Santos 2018 finding, chunked/resumable runs, executors."""
 
 import json
 import os
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from periodic.floquet import floquet
+from periodic.analysis.floquet import floquet
 from plants import mathieu
 from robustness.controller import StateFeedbackGain
 from robustness.grid import TensorGrid, parse_axis
@@ -25,8 +25,8 @@ def _rotor_spec(names=("alpha", "beta")):
     return SweepSpec(ROTOR, names, nominal_gain(), mechanical=ROTOR_MODEL)
 
 
-def test_seed002_grid_reproduces_the_unstable_band(tmp_path, capsys):
-    """Seed 002, Figs 5-7: unstable near alpha = 40 at low damping, the band shrinks as beta grows."""
+def test_camino_santos_grid_reproduces_the_unstable_band(tmp_path, capsys):
+    """Camino & Santos 2018, Figs 5-7: unstable near alpha = 40 at low damping, the band shrinks as beta grows."""
     out = tmp_path / "sweep"
     code = pstudio([
         "sweep", "rotor-blade", "--grid", "alpha=0.001:70:15", "--grid", "beta=0:15:11",
@@ -149,7 +149,7 @@ def test_process_pool_and_dask_local_cluster_give_the_serial_result(tmp_path):
 
 def test_per_point_path_on_a_generic_plant(tmp_path):
     """Mathieu oscillator (module:function plant) over a tensor grid, checked point by point."""
-    from periodic.h2_design import h2_state_feedback
+    from periodic.design.h2_feedback import h2_state_feedback
 
     design = h2_state_feedback(mathieu.system())
     gain = StateFeedbackGain(design.controller["K"], mathieu.PERIOD, "continuous", "mathieu nominal")

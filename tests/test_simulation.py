@@ -1,7 +1,7 @@
 """Simulation of discrete periodic systems against closed forms and independent simulators.
 
 References: the Markov parameters of the lifted system (products formed by
-:func:`periodic.lifting.lift`), python-control's ``forced_response`` of the lifted LTI
+:func:`periodic.transforms.lifting.lift`), python-control's ``forced_response`` of the lifted LTI
 system, the scalar closed form, and, for white noise, the forward periodic Lyapunov
 solution (a statistical check with a batch-means error bar, seeded).
 """
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem, InvalidArgumentError
-from periodic.discrete_lyapunov import periodic_lyapunov_forward
-from periodic.lifting import lift
-from periodic.simulation import simulate, white_noise_response
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward
+from periodic.transforms.lifting import lift
+from periodic.simulation.discrete import simulate, white_noise_response
 
 
 def _system(seed=0, N=3, n=3, m=2, p=2, radius=0.9):

@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.linalg as sla
 
-from periodic.transition import magnus_factors, transition_factors
+from periodic.linalg.transition import magnus_factors, transition_factors
 
 
 def _mathieu(t, a=2.0, q=1.5):
@@ -54,7 +54,7 @@ def test_block_triangular_structure_preserved(rng):
 
 
 def test_batched_expm_matches_scipy(rng):
-    from periodic.expm import expm_batched
+    from periodic.linalg.expm import expm_batched
 
     X = rng.standard_normal((50, 6, 6)) * np.logspace(-3, 2, 50)[:, None, None]
     E = expm_batched(X)

@@ -1,0 +1,1 @@
+"""Solver back ends: direct sparse Clarabel, and Clarabel/CVXOPT/SCS through cvxpy."""

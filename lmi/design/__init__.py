@@ -1,0 +1,1 @@
+"""Certified LMI designs: build (:mod:`lmi.formulations`), solve (:mod:`lmi.backends`), certify."""

@@ -1,0 +1,170 @@
+r"""H2 state-feedback design by LMIs: solve, recover the gain, certify.
+
+Two formulations of :mod:`lmi.formulations.state_feedback`:
+
+* ``form="riccati"`` (default): the periodic Riccati inequality on ``segments`` segments
+  (N = cyclic, 1 = lifted).  The optimal :math:`P_{k_s}` is the stabilizing Riccati
+  solution at the segment boundaries; inside a segment the LMI's implied
+  :math:`P_k = \mathcal R_k(P_{k+1})` (the maximal ones) follow by the backward recursion,
+  and the gain is the null direction of the optimal LMI,
+
+  .. math::
+
+      K_k = -(R_k + B_{2k}^TP_{k+1}B_{2k})^{-1}(B_{2k}^TP_{k+1}A_k + S_k^T)
+      \quad\Longleftrightarrow\quad
+      \mathcal F_k(P)\begin{bmatrix}I\\K_k\end{bmatrix} = 0,
+
+  with :math:`\mathcal F_k(P) = T_k^TP_{k+1}T_k - E^TP_kE + F_k^TF_k` the one-step block
+  (the Riccati residual vanishes there).  The gain is a smooth function of P and the
+  closed-loop cost is stationary in K, so the certified cost is second-order accurate in
+  the solver error.
+* ``form="dual"``: the (X, Y, W) LMIs of De Souza & Trofino, :math:`K_k = Y_kX_k^{-1}`.
+
+Both are solved in balanced state coordinates (:mod:`lmi.design.scaling`) and mapped back.
+Every result is certified (:func:`periodic.design.certificate.certify`: closed-loop multipliers by
+periodic Schur, H2 from both periodic Lyapunov equations) against the LMI bound, and
+carries both the bound (``objective``) and the certified value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from periodic.transforms.closed_loop import state_feedback_loop
+from periodic.design.certificate import DesignResult, certify
+from periodic.errors import InvalidArgumentError
+from periodic.analysis.h2 import h2_norm
+
+from lmi.errors import InfeasibleLMIError
+from lmi.formulations.state_feedback import (
+    StateFeedbackDualLMI,
+    StateFeedbackRiccatiLMI,
+    check_synthesis_plant,
+    state_feedback_dual_lmi,
+    state_feedback_riccati_lmi,
+)
+from lmi.design.scaling import balancing_scaling, scale_states
+from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
+
+__all__ = ["CERTIFICATE_RTOL", "gains_from_dual_lmi", "gains_from_riccati_lmi", "lmi_state_feedback"]
+
+#: Largest accepted |certified - LMI bound| / certified (H2 norms) per solver.
+CERTIFICATE_RTOL = {"clarabel": 1e-4, "clarabel-cvxpy": 1e-4, "cvxopt": 1e-4, "scs": 1e-2}
+
+_FORMS = ("riccati", "dual")
+
+
+def gains_from_dual_lmi(lmi: StateFeedbackDualLMI, sol: SDPSolution) -> np.ndarray:
+    """:math:`K_k = Y_kX_k^{-1}` (via a symmetric solve), shape (N, m, n)."""
+    return np.stack([np.linalg.solve(sol[X], sol[Y].T).T for X, Y in zip(lmi.X, lmi.Y)])
+
+
+def gains_from_riccati_lmi(plant, lmi: StateFeedbackRiccatiLMI, sol: SDPSolution) -> tuple[np.ndarray, np.ndarray]:
+    """Gains and the implied :math:`P_k` (N, n, n) from the boundary solutions :math:`P_{k_s}`."""
+    A, B, C, D = plant.A, plant.B2, plant.C1, plant.D12
+    N, n, m = plant.period, plant.n_states, plant.ncon
+    P = np.zeros((N, n, n))
+    K = np.zeros((N, m, n))
+    bounds = lmi.boundaries
+    S = len(bounds) - 1
+    for s in range(S):
+        a, b = bounds[s], bounds[s + 1]
+        Pn = sol[lmi.P[(s + 1) % S]]
+        for k in range(b - 1, a - 1, -1):
+            G = B[k].T @ Pn @ A[k] + D[k].T @ C[k]
+            H = D[k].T @ D[k] + B[k].T @ Pn @ B[k]
+            K[k] = -np.linalg.solve(0.5 * (H + H.T), G)
+            Acl, Ccl = A[k] + B[k] @ K[k], C[k] + D[k] @ K[k]
+            Pk = Acl.T @ Pn @ Acl + Ccl.T @ Ccl
+            P[k] = 0.5 * (Pk + Pk.T)
+            Pn = P[k]
+    return K, P
+
+
+def lmi_state_feedback(
+    plant,
+    *,
+    form: str = "riccati",
+    segments: int | None = None,
+    solver: str = "clarabel",
+    settings: dict | None = None,
+    balance: bool = True,
+    method: str = "lmi",
+) -> DesignResult:
+    r"""Periodic H2-optimal state feedback ``u = K x`` from an LMI, certified.
+
+    Parameters
+    ----------
+    plant : DiscretePeriodicSystem
+        Generalized plant (``ncon`` controls; measurements are ignored), :math:`D_{12}`
+        of full column rank.
+    form : {"riccati", "dual"}
+        Formulation (module docstring).
+    segments : int, optional
+        For ``form="riccati"``: number of lifted segments, 1..N (default N, cyclic).
+    solver : str
+        See :mod:`lmi.backends.solvers`.
+    settings : dict, optional
+        Solver settings.
+    balance : bool
+        Solve in balanced state coordinates (:mod:`lmi.design.scaling`); the gain is mapped back
+        and certified on the given plant.
+    method : str
+        Name recorded in the result (``"lmi"``, ``"lmi-lifted"``).
+
+    Returns
+    -------
+    DesignResult
+        ``controller["K"]`` (N, m, n); ``objective`` = the LMI's H2 value (upper bound for
+        ``"dual"``, lower bound for ``"riccati"``); ``certificate`` from the closed loop.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Bad plant (no controls, rank-deficient :math:`D_{12}`), form, segments or solver.
+    InfeasibleLMIError
+        The LMI (or its dual) is infeasible: the plant is not stabilizable.
+    NotStabilizingError, SelfCheckError
+        The certificate rejects the recovered gain.
+    """
+    check_solver(solver)
+    if form not in _FORMS:
+        raise InvalidArgumentError("form", f"must be one of {_FORMS}, got {form!r}")
+    if form == "dual" and segments is not None:
+        raise InvalidArgumentError("segments", "applies to form='riccati' only")
+    check_synthesis_plant(plant)
+    d = balancing_scaling(plant) if balance else np.ones(plant.n_states)
+    scaled = scale_states(plant, d)
+    lmi = state_feedback_dual_lmi(scaled) if form == "dual" else state_feedback_riccati_lmi(scaled, segments=segments)
+    try:
+        sol = solve_sdp(lmi.sdp, solver, settings=settings)
+    except InfeasibleLMIError as exc:
+        raise exc.explained("no stabilizing periodic state feedback") from None
+    bound = lmi.h2_bound(sol.values, sol.objective)
+    Dinv = 1.0 / d
+    if form == "dual":
+        K = gains_from_dual_lmi(lmi, sol) * Dinv[None, None, :]
+        extra = {"X": np.stack([sol[X] for X in lmi.X]) * d[None, :, None] * d[None, None, :]}
+        side = "upper"
+    else:
+        Ks, Ps = gains_from_riccati_lmi(scaled, lmi, sol)
+        K = Ks * Dinv[None, None, :]
+        extra = {"P": Ps * Dinv[None, :, None] * Dinv[None, None, :]}
+        side = "lower"
+    closed = state_feedback_loop(plant, K)
+    cert = certify(closed, bound, rtol=CERTIFICATE_RTOL[solver])
+    solver_report = sol.report()
+    solver_report["formulation"] = lmi.sdp.name
+    details = {
+        "formulation": lmi.sdp.name,
+        "reference": lmi.sdp.reference,
+        "lmi_h2": bound,
+        "lmi_bound": side,
+        "certified_h2": cert.h2,
+        "state_scaling": [float(x) for x in d],
+    }
+    if form == "riccati":
+        details["segment_boundaries"] = list(lmi.boundaries)
+    return DesignResult(
+        method, {"K": K, **extra}, closed, float(h2_norm(plant.performance_channel())), bound, cert, solver_report, details
+    )

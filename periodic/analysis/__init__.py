@@ -1,0 +1,6 @@
+"""Analysis of periodic systems: Floquet multipliers, H2 norms, balancing.
+
+* :mod:`periodic.analysis.floquet` -- multipliers, exponents, stability classification;
+* :mod:`periodic.analysis.h2` -- discrete and continuous H2 norms from periodic gramians;
+* :mod:`periodic.analysis.balancing` -- periodic balanced truncation.
+"""

@@ -1,0 +1,1 @@
+"""One module per ``pstudio`` sub-command: parse nothing, compute and return a JSON-ready dict."""

@@ -1,0 +1,1 @@
+"""Bo105 individual blade control (Brillante, Morandini & Mantegazza 2015, 2016)."""

@@ -1,0 +1,347 @@
+r"""Bo105 individual-blade control, modelling steps: identification, sensor band-pass, generalized plant.
+
+Brillante, Morandini & Mantegazza (Aeronautical Journal 2016), Sec. 3.1 and eq. 3.8 /
+Fig. 3.3, and Brillante et al. (IFASD 2015).  The end-to-end workflow that uses these pieces is
+:mod:`studio.workflows.bo105.workflow`; the closed-loop simulation is :mod:`studio.workflows.bo105.closed_loop`.
+
+Rates and indices
+-----------------
+The rotor is simulated at 140 samples per revolution (``SIM_STEPS``); the controller runs at
+28 samples per revolution (``CONTROL_STEPS``, the period N of every model here), i.e. every
+``DECIMATION`` = 5 simulation samples.  The controller's output is held over its 5 simulation
+samples (sample-and-hold, the "rate transition" of Brillante et al. 2016, Sec. 4.1) and its input is the
+simulation output at the first of them.  Because the identification input is generated at
+28/rev and held in exactly the same way, the 28/rev model identified from the sampled outputs
+is the exact sampled-data model of what the controller sees -- no anti-alias filter is used
+(``identify(..., antialias=False)`` would be the equivalent call at 140/rev).  Blade b is blade
+0 a quarter revolution later: 35 simulation samples, 7 controller samples (``BLADE_SHIFT``).
+
+Identification (Brillante et al. 2016, Sec. 3.1, eqs 3.1-3.7)
+----------------------------------------------
+Excitation: Gaussian noise low-passed at 6/rev (``periodic.identification.excitation.filtered_noise``), 40 V
+peak, one independent record per blade (the design-model blades do not interact, Brillante et al. 2016
+Sec. 3.1, so one simulation gives four records; blade b's record starts at phase 7b).  The
+trimmed periodic response (baseline) is subtracted from the measured outputs
+:math:`[F_z, a_1, \dots, a_5]`.  Outputs are scaled to unit RMS for the subspace step (MOESP
+weighs channels equally) and the model is returned in physical units (N, m/s^2, input V).
+
+The paper band-passes the outputs to 3/rev and 4/rev *before* identifying, to shrink the
+model of a many-mode MBDyn response.  Here it works the other way: the blade's perturbation
+response is of order 6-8 (two flap modes, torsion, a nearly invisible lag mode), while the
+only band-pass that rejects the large 0, 1 and 2/rev baseline harmonics exactly is a
+one-revolution FIR (below), whose delay line adds up to 28 states.  In our trials,
+identifying the band-passed data gave no singular-value gap, order-18 models that fit
+held-out data to only 3-4 %, and models that were wrong outside the excited band (an H2
+design exploited that).  We therefore identify the raw perturbation response (clear gap,
+order from the singular values: 6) and apply the band-pass to the model, exactly
+(:func:`bandpassed_model`, 6 + 28 = 34 states).  Balanced truncation
+(:func:`periodic.analysis.balancing.balanced_truncation`) can reduce that
+model (14 states, the paper's order, keep a 4 % output error), but H2 compensators designed on
+the truncated models destabilized the exact linearization in our trials, so the designs use
+the exact 34-state model.
+
+Sensor band-pass
+----------------
+The measurements are band-passed to 3/rev and 4/rev by the causal one-revolution harmonic
+projection :class:`periodic.identification.excitation.HarmonicBandpass` (28 + 1 taps at 28/rev): gain 1 and
+phase 0 at 3/rev and 4/rev, exactly 0 at every other integer harmonic -- so the 1/rev and
+2/rev baseline loads (~900 N of root shear, 20 times the 3/rev content) never reach the
+controller, on the design and on the validation model alike.  The filter is part of the
+controller implementation and of the design model.
+
+Generalized plant (Brillante et al. 2016, eq. 3.8, Fig. 3.3)
+----------------------------------------------
+States ``[x_G, x_d, x_p]``; inputs ``[w_d (4), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
+
+* ``G`` -- the band-passed blade model, voltage -> the six band-passed measurements;
+* ``W_dist`` -- the baseline 3/rev and 4/rev content of every measurement as an output
+  disturbance: per harmonic h, a random complex amplitude :math:`a_h` (two states, the cosine
+  and sine coefficients, first-order Gauss-Markov with pole ``r_dist``), and
+  :math:`d_{i,k} = \operatorname{Re}(c_{h,i}\,a_h\,e^{2\pi i h k/N})` with :math:`c_{h,i}` the
+  baseline harmonic of measurement i (so each measurement has the baseline's amplitude and
+  the channels keep the baseline's relative phases);  with unit stationary variance of
+  :math:`a`, the mean square of :math:`d_i` is the baseline's :math:`|c_{h,i}|^2/2` (the
+  shaping filter of Brillante et al. 2016, Fig. 3.4 has its peaks at 3/rev and 4/rev);
+* sensor noise -- white, 0.1 (N or m/s^2) on every measurement (Brillante et al. 2016, Sec. 3.1);
+* ``W_perf`` -- the 3/rev and 4/rev harmonics of the root shear :math:`F_z` (model response +
+  disturbance, i.e. what the blade really feels): its cosine and sine coefficients,
+  demodulated and averaged with forgetting factor ``r_perf``
+  (:math:`\xi_{k+1} = r\xi_k + 2(1-r)[\cos, -\sin](h\psi_k) F_{z,k}`), weighted by
+  ``perf_weights`` (N^-1) -- the resonant weight of Brillante et al. 2016, Figs 3.5/3.6 written in harmonic
+  coordinates;
+* ``z_u = sqrt(R) u`` -- the control weight (Brillante et al. 2016, eq. 3.12; R in V^-2).
+
+The harmonic (demodulated) coordinates are an exact periodic change of variables of the
+rotating resonators; they make every multiplier of the weights simple, which the periodic
+Schur decomposition of :mod:`periodic.linalg.periodic_schur` needs (the rotating resonator's monodromy
+is :math:`r^N I`, a double multiplier -- the cosine and sine poles therefore also differ
+slightly, ``POLE_SPLIT``).
+
+Internally the measurements are scaled by their baseline RMS and the voltage by
+``VOLT_SCALE`` (a change of units: it improves the conditioning of the periodic Lyapunov and
+Riccati equations and does not change the optimal controllers); controllers are returned in
+physical units (V from N and m/s^2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from periodic import DiscretePeriodicSystem
+from periodic.identification.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients
+from periodic.identification.subspace import IdentificationResult, identify
+
+__all__ = [
+    "SIM_STEPS",
+    "CONTROL_STEPS",
+    "DECIMATION",
+    "BLADE_SHIFT",
+    "MEASUREMENTS",
+    "HARMONICS",
+    "sensor_filter",
+    "excitation",
+    "perturbation_records",
+    "mean_singular_values",
+    "choose_order",
+    "BladeIdentification",
+    "identify_blade",
+    "bandpassed_model",
+    "PlantWeights",
+    "GeneralizedPlant",
+    "baseline_harmonics",
+    "generalized_plant",
+]
+
+SIM_STEPS = 140
+CONTROL_STEPS = 28
+DECIMATION = SIM_STEPS // CONTROL_STEPS
+BLADE_SHIFT = CONTROL_STEPS // 4
+MEASUREMENTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5")
+HARMONICS = (3, 4)
+VOLT_SCALE = 10.0
+POLE_SPLIT = 0.004
+
+
+def sensor_filter(period: int = CONTROL_STEPS) -> HarmonicBandpass:
+    """The measurement band-pass: causal one-revolution projection on 3/rev and 4/rev."""
+    return HarmonicBandpass(period, HARMONICS, periods=1, causal=True)
+
+
+def excitation(revolutions: int, rng, *, amplitude: float = 40.0, cutoff: float = 6.0, blades: int = 4):
+    """Identification voltages: filtered noise generated at 28/rev, held over 5 simulation samples.
+
+    Returns ``(V_sim, V_ctrl)`` of shapes (revs*140, blades) and (revs*28, blades).
+    """
+    v = filtered_noise(revolutions * CONTROL_STEPS, CONTROL_STEPS, amplitude, cutoff, channels=blades, rng=rng)
+    return np.repeat(v, DECIMATION, axis=0), v
+
+
+def perturbation_records(trim_result, simulation, voltages_ctrl):
+    r"""Per-blade identification records at the controller rate.
+
+    Blade b's baseline is blade 0's trimmed orbit a quarter revolution ahead
+    (:math:`y^0_b[t] = y^0[(t + 35b) \bmod 140]`); the record of blade b is
+    ``(V_b, y_b - y^0_b)`` sampled every 5th simulation sample, and its first sample is at
+    controller phase 7b.  Returns lists ``u, y, phase``.
+    """
+    base = np.asarray(trim_result.blade_outputs)[:, : len(MEASUREMENTS)]
+    out = np.asarray(simulation.blade_outputs)[:, :, : len(MEASUREMENTS)]
+    n, blades = out.shape[0], out.shape[1]
+    shift = SIM_STEPS // blades
+    us, ys, phases = [], [], []
+    for b in range(blades):
+        idx = (np.arange(n) + shift * b) % SIM_STEPS
+        us.append(np.asarray(voltages_ctrl)[:, b : b + 1])
+        ys.append((out[:, b] - base[idx])[::DECIMATION])
+        phases.append((BLADE_SHIFT * b) % CONTROL_STEPS)
+    return us, ys, phases
+
+
+def mean_singular_values(singular_values) -> np.ndarray:
+    r""":math:`\bar\sigma_i = \exp(\tfrac1N\sum_k\log(\sigma_{k,i}/\sigma_{k,1}))` over the common length."""
+    m = min(len(s) for s in singular_values)
+    sv = np.array([np.asarray(s[:m]) / s[0] for s in singular_values])
+    return np.exp(np.mean(np.log(np.maximum(sv, 1e-300)), axis=0))
+
+
+def choose_order(singular_values, max_order: int, floor: float = 1e-7) -> int:
+    r"""Order at the largest gap of the singular values (log-averaged over the phases k).
+
+    :math:`\bar\sigma_i = \exp(\tfrac1N\sum_k\log(\sigma_{k,i}/\sigma_{k,1}))`; the order is the
+    i <= ``max_order`` maximizing :math:`\bar\sigma_i/\bar\sigma_{i+1}`, among values above
+    ``floor`` (the numerical noise level of noise-free data).
+    """
+    mean = mean_singular_values(singular_values)
+    top = min(max_order, mean.size - 1)
+    ratios = [mean[i - 1] / max(mean[i], 1e-300) if mean[i - 1] > floor else 0.0 for i in range(1, top + 1)]
+    return int(np.argmax(ratios)) + 1
+
+
+@dataclass(frozen=True)
+class BladeIdentification:
+    """Identified blade model in physical units and what it was chosen from."""
+
+    model: DiscretePeriodicSystem
+    result: IdentificationResult
+    scale: np.ndarray
+    mean_singular_values: np.ndarray
+
+
+def identify_blade(u, y, phase, *, order: int | None = None, horizon: int = 8, max_order: int = 16,
+                   validation=None) -> BladeIdentification:
+    """Periodic MOESP (Brillante et al. 2016, eqs 3.1-3.7) of voltage -> measurements at 28/rev, D = 0.
+
+    Outputs are scaled to unit RMS for the subspace step; the order, unless given, is
+    :func:`choose_order` of the singular values of :math:`R_{22k}`.  ``validation`` =
+    ``(u, y, phase)`` held-out records (same layout).  The returned model is in N, m/s^2 and V.
+    """
+    scale = np.sqrt(np.mean(np.concatenate(y, axis=0) ** 2, axis=0))
+    scale = np.where(scale > 0, scale, 1.0)
+    ys = [yi / scale for yi in y]
+    val = None
+    if validation is not None:
+        val = (validation[0], [yi / scale for yi in validation[1]], validation[2])
+    if order is None:
+        probe = identify(u, ys, CONTROL_STEPS, 1, horizon=horizon, phase=phase, feedthrough=False)
+        order = choose_order(probe.singular_values, max_order)
+    res = identify(u, ys, CONTROL_STEPS, order, horizon=horizon, phase=phase, feedthrough=False, validation=val)
+    s = res.system
+    model = DiscretePeriodicSystem(s.A, s.B, s.C * scale[None, :, None], s.D * scale[None, :, None])
+    return BladeIdentification(model, res, scale, mean_singular_values(res.singular_values))
+
+
+def bandpassed_model(G: DiscretePeriodicSystem, taps) -> DiscretePeriodicSystem:
+    r"""Exact realization of ``G`` followed by the FIR ``taps`` on every output.
+
+    With M = len(taps) - 1 and the state :math:`s_t = (x_{t-M}, u_{t-M}, \dots, u_{t-1})`
+    (order n + M m, independent of the number of outputs),
+
+    .. math::
+
+        y^f_t = \sum_{\tau=0}^{M} g_\tau C_{t-\tau}x_{t-\tau},\qquad
+        x_{t-\tau} = \Phi(t-\tau, t-M)x_{t-M} + \sum_{j=t-M}^{t-\tau-1}\Phi(t-\tau, j+1)B_ju_j,
+
+    and :math:`s_{t+1}` shifts the input line and advances :math:`x_{t-M}` by one step.
+    ``G`` must have D = 0 (it does: Brillante et al. 2016, eq. 3.1).
+    """
+    g = np.asarray(taps, dtype=float)
+    N, n, m, p = G.period, G.n_states, G.n_inputs, G.n_outputs
+    M = g.size - 1
+    ns = n + M * m
+    A = np.zeros((N, ns, ns))
+    B = np.zeros((N, ns, m))
+    C = np.zeros((N, p, ns))
+    for k in range(N):
+        # state update
+        j0 = (k - M) % N  # phase of x_{t-M}
+        A[k, :n, :n] = G.A[j0]
+        if M > 0:
+            A[k, :n, n : n + m] = G.B[j0]
+            A[k, n : n + (M - 1) * m, n + m :] = np.eye((M - 1) * m)
+            B[k, n + (M - 1) * m :, :] = np.eye(m)
+        else:
+            B[k, :n] = G.B[k]
+        # output: march x from t-M to t, accumulating the FIR
+        X = np.zeros((n, ns))
+        X[:, :n] = np.eye(n)
+        for step in range(M + 1):  # time t - M + step, tau = M - step
+            j = (k - M + step) % N
+            tau = M - step
+            C[k] += g[tau] * (G.C[j] @ X)
+            if step < M:
+                X = G.A[j] @ X
+                X[:, n + step * m : n + (step + 1) * m] += G.B[j]
+    return DiscretePeriodicSystem(A, B, C)
+
+
+@dataclass(frozen=True)
+class PlantWeights:
+    """Design weights of the generalized plant (module docstring); units N, m/s^2, V."""
+
+    control_weight: float = 1e-3  # R, V^-2
+    perf_weights: tuple = (1.0, 1.0)  # on the 3/rev and 4/rev F_z coefficients, N^-1
+    r_dist: float = 0.98
+    r_perf: float = 0.95
+    noise: float = 0.1
+
+
+@dataclass(frozen=True)
+class GeneralizedPlant:
+    """The generalized plant in scaled units and how to read it.
+
+    ``system`` has inputs ``[w_d (4), w_n (6), u]`` and outputs ``[z_p (4), z_u, y (6)]``;
+    ``y_scale`` (per measurement) and ``u_scale`` convert: physical y = y_scale * y,
+    physical V = u_scale * u.  A static gain F (scaled) is ``u_scale * F / y_scale`` in V per
+    physical unit.
+    """
+
+    system: DiscretePeriodicSystem
+    y_scale: np.ndarray
+    u_scale: float
+    weights: PlantWeights
+    n_model: int
+
+    def physical_static_gain(self, F: np.ndarray) -> np.ndarray:
+        return self.u_scale * np.asarray(F) / self.y_scale[None, :]
+
+    def physical_dynamic(self, Ac, Bc, Cc, Dc):
+        """Controller (Ac, Bc, Cc, Dc) from scaled to physical units (input y, output V)."""
+        iy = 1.0 / self.y_scale
+        return Ac, Bc * iy[None, None, :], self.u_scale * Cc, self.u_scale * Dc * iy[None, None, :]
+
+
+def baseline_harmonics(trim_result) -> np.ndarray:
+    """Complex 3/rev and 4/rev coefficients of the trimmed measurements at 28/rev, shape (2, 6)."""
+    base = np.asarray(trim_result.blade_outputs)[::DECIMATION, : len(MEASUREMENTS)]
+    return harmonic_coefficients(base, CONTROL_STEPS, HARMONICS)
+
+
+def generalized_plant(G: DiscretePeriodicSystem, coefficients, weights: PlantWeights = PlantWeights()) -> GeneralizedPlant:
+    """Assemble Brillante et al. 2016, eq. 3.8 around the band-passed blade model ``G`` (module docstring)."""
+    coef = np.asarray(coefficients)
+    N, n = G.period, G.n_states
+    p = len(MEASUREMENTS)
+    k = np.arange(N)
+    y_scale = np.sqrt(0.5 * np.sum(np.abs(coef) ** 2, axis=0))
+    u_scale = VOLT_SCALE
+    cs = coef / y_scale[None, :]
+    GA, GB, GC = G.A, G.B * u_scale, G.C / y_scale[None, :, None]
+    fz_scale = y_scale[0]
+    nd, npf = 2 * len(HARMONICS), 2 * len(HARMONICS)
+    rd = np.repeat([weights.r_dist], nd) - POLE_SPLIT * np.tile([0.0, 1.0], len(HARMONICS))
+    rp = np.repeat([weights.r_perf], npf) - POLE_SPLIT * np.tile([0.0, 1.0], len(HARMONICS))
+    Ad, Bd = np.diag(rd), np.diag(np.sqrt(1.0 - rd**2))
+    Cd = np.zeros((N, p, nd))
+    Bp = np.zeros((N, npf))
+    for j, h in enumerate(HARMONICS):
+        rot = np.exp(2j * np.pi * h * k / N)
+        e = rot[:, None] * cs[j][None, :]
+        Cd[:, :, 2 * j], Cd[:, :, 2 * j + 1] = e.real, -e.imag
+        Bp[:, 2 * j] = 2.0 * (1.0 - rp[2 * j]) * np.cos(2 * np.pi * h * k / N)
+        Bp[:, 2 * j + 1] = -2.0 * (1.0 - rp[2 * j + 1]) * np.sin(2 * np.pi * h * k / N)
+    Ap = np.diag(rp)
+    # the perf states hold F_z coefficients in N: F_z (scaled) * fz_scale
+    Cz = np.diag(np.repeat(np.asarray(weights.perf_weights, dtype=float), 2))
+    nw = nd + p
+    nx = n + nd + npf
+    nz = npf + 1
+    A = np.zeros((N, nx, nx))
+    B = np.zeros((N, nx, nw + 1))
+    C = np.zeros((N, nz + p, nx))
+    D = np.zeros((N, nz + p, nw + 1))
+    A[:, :n, :n] = GA
+    A[:, n : n + nd, n : n + nd] = Ad
+    A[:, n + nd :, n + nd :] = Ap
+    A[:, n + nd :, :n] = fz_scale * Bp[:, :, None] * GC[:, 0:1, :]
+    A[:, n + nd :, n : n + nd] = fz_scale * Bp[:, :, None] * Cd[:, 0:1, :]
+    B[:, n : n + nd, :nd] = Bd
+    B[:, :n, nw] = GB[:, :, 0]
+    C[:, :npf, n + nd :] = Cz
+    D[:, npf, nw] = np.sqrt(weights.control_weight) * u_scale
+    C[:, nz:, :n] = GC
+    C[:, nz:, n : n + nd] = Cd
+    D[:, nz:, nd : nd + p] = np.diag(weights.noise / y_scale)
+    system = DiscretePeriodicSystem(A, B, C, D, ncon=1, nmeas=p)
+    return GeneralizedPlant(system, y_scale, u_scale, weights, n)
