@@ -28,15 +28,22 @@ Also printed: the other levers measured on the (28, 20, 1) plant -- the same cyc
 Riccati LMI through cvxpy instead of the direct assembly, and Clarabel settings (chordal
 decomposition, QDLDL instead of faer, one thread).
 
+The default path: at (28, 44, 1), ``lmi_state_feedback(plant)`` (``form="auto"``, what
+``pstudio design PLANT --method lmi`` runs) against the best explicit formulation measured
+(``--method lmi-lifted --param segments=4``), in the same process: both times, their ratio,
+the formulation the default chose, and both certified H2 norms against the Riccati optimum
+(must agree to 1e-6).  ``python benchmarks/lmi.py --default-path`` runs this line alone.
+
 Peak memory is the peak resident set size of this process during each run (Linux
 /proc/self/status VmHWM, reset through /proc/self/clear_refs before each run).
 
-Run: ``python benchmarks/lmi.py`` (about 5 minutes on a 2-core machine; the naive
-baseline at n = 20 takes most of it).
+Run: ``python benchmarks/lmi.py`` (about 10 minutes on a 2-core machine; the naive
+baseline at n = 20 and the two n = 44 solves take most of it).
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import sys
@@ -126,7 +133,46 @@ def line(label, seconds, gb, value, certified, ref, extra=""):
     )
 
 
+def default_path(ref: float | None = None, explicit=None) -> bool:
+    """(28, 44, 1): the default path (form="auto") against the best explicit formulation.
+
+    ``explicit`` = (result, seconds) of an explicit 4-segment run already made in this
+    process (else it is run here).  True when both certified H2 norms agree with the
+    Riccati optimum to 1e-6.
+    """
+    N, n = 28, 44
+    p = plant(N, n)
+    if ref is None:
+        ref = h2_state_feedback(p).h2_closed_loop
+        print(f"\n(N, n, m) = ({N}, {n}, 1): Riccati optimum {ref:.10g}")
+    if explicit is None:
+        r_exp, t_exp, gb = run_ours(p, segments=4)
+        line("best explicit: Riccati LMI, 4 lifted segments", t_exp, gb, r_exp.objective, r_exp.h2_closed_loop, ref,
+             f"[{r_exp.solver['status']}, {r_exp.solver['iterations']} it]")
+        explicit = (r_exp, t_exp)
+    r_exp, t_exp = explicit
+    r_auto, t_auto, gb = run_ours(p)
+    line("default path: lmi_state_feedback(plant), form='auto'", t_auto, gb, r_auto.objective, r_auto.h2_closed_loop,
+         ref, f"[{r_auto.solver['status']}, {r_auto.solver['iterations']} it]")
+    print(f"    chose: {r_auto.solver['formulation']}")
+    ok = True
+    for label, r in (("default", r_auto), ("explicit 4 segments", r_exp)):
+        rel = abs(r.h2_closed_loop / ref - 1)
+        if rel > 1e-6:
+            ok = False
+            print(f"    ERROR: certified H2 of the {label} design differs from the Riccati optimum by {rel:.1e} > 1e-6")
+    print(f"  default path {t_auto:.1f} s vs best explicit (4 lifted segments) {t_exp:.1f} s: ratio "
+          f"explicit/default {t_exp / t_auto:.2f}; certified H2 vs Riccati: default "
+          f"{r_auto.h2_closed_loop / ref - 1:+.1e}, explicit {r_exp.h2_closed_loop / ref - 1:+.1e} (limit 1e-6: "
+          f"{'met' if ok else 'MISSED'})")
+    return ok
+
+
 def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--default-path", action="store_true", help="run only the (28, 44, 1) default-path line")
+    if parser.parse_args().default_path:
+        return 0 if default_path() else 1
     ok = True
     print("Periodic H2 state feedback by LMI, N = 28, m = 1 (times are wall clock, one process)")
 
@@ -140,7 +186,7 @@ def main() -> int:
     line("naive cvxpy + Clarabel, cyclic (X,Y,W)", t_naive, _peak_gb(), value, cert_naive, ref)
     best = None
     for label, kw in [
-        ("ours: Riccati LMI, cyclic (S = 28)", {}),
+        ("ours: Riccati LMI, cyclic (S = 28)", {"form": "riccati"}),
         ("ours: Riccati LMI, 4 lifted segments", {"segments": 4}),
         ("ours: Riccati LMI, lifted (S = 1)", {"segments": 1}),
     ]:
@@ -157,7 +203,7 @@ def main() -> int:
           f"{'met' if speedup >= TARGET_SPEEDUP else 'MISSED'}); certified H2 equal to the baseline's to 1e-6")
     print("  other levers, same plant:")
     for label, kw in [
-        ("cyclic Riccati LMI through cvxpy (no direct assembly)", {"solver": "clarabel-cvxpy"}),
+        ("cyclic Riccati LMI through cvxpy (no direct assembly)", {"form": "riccati", "solver": "clarabel-cvxpy"}),
         ("4 segments, chordal decomposition off", {"segments": 4, "settings": {"chordal_decomposition_enable": False}}),
         ("4 segments, QDLDL instead of faer", {"segments": 4, "settings": {"direct_solve_method": "qdldl"}}),
         ("4 segments, one thread", {"segments": 4, "settings": {"max_threads": 1}}),
@@ -180,6 +226,7 @@ def main() -> int:
     print(f"  target < {TARGET_SECONDS_44:g} s and < {TARGET_GB_44:g} GB: "
           f"{'met' if t < TARGET_SECONDS_44 and gb < TARGET_GB_44 else 'MISSED'} "
           f"({t:.0f} s, {gb:.2f} GB); optimum within 1e-5 of Riccati: {'yes' if rel <= 1e-5 else 'NO'} ({rel:.1e})")
+    ok = default_path(ref, (r, t)) and ok
     return 0 if ok else 1
 
 

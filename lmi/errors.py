@@ -9,7 +9,12 @@
   accuracy (iteration or time limit, numerical breakdown, insufficient progress).  The
   solver's own status is kept in ``status``.
 * :class:`ProblemTooLargeError` -- the interior-point solve would not fit in memory
-  (raised before the solver starts; ``estimate_bytes``, ``available_bytes``).
+  (raised before the solver starts; ``estimate_bytes``, ``available_bytes``, and
+  ``levers``: the library arguments that make the blocks smaller, e.g. ``segments``,
+  ``step_order``).
+
+The messages name library arguments only; ``studio`` words them as command-line flags
+(:meth:`ProblemTooLargeError.with_hint`).
 """
 
 from __future__ import annotations
@@ -42,9 +47,29 @@ class InaccurateSolveError(NumericalError):
 
 
 class ProblemTooLargeError(NumericalError):
-    """The estimated memory of an interior-point solve exceeds what the machine has free."""
+    """The estimated memory of an interior-point solve exceeds what the machine has free.
 
-    def __init__(self, message: str, *, estimate_bytes: float, available_bytes: float):
+    ``levers`` maps the library arguments that shrink the PSD blocks to what they do
+    (``{"segments": "state feedback: more lifted segments, segments=S", ...}``); the message
+    ends with them as a hint.  ``problem`` is the message without the hint.
+    """
+
+    def __init__(self, message: str, *, estimate_bytes: float, available_bytes: float, levers=None, hint: str | None = None):
+        self.problem = message
         self.estimate_bytes = estimate_bytes
         self.available_bytes = available_bytes
-        super().__init__(message)
+        self.levers = dict(levers or {})
+        if hint is None:
+            hint = f"use smaller blocks ({'; '.join(self.levers.values())}) or a smaller plant" if self.levers else ""
+        self.hint = hint
+        super().__init__(f"{message}; {hint}" if hint else message)
+
+    def with_hint(self, hint: str) -> "ProblemTooLargeError":
+        """The same failure with another hint (e.g. the levers worded as command-line options)."""
+        return ProblemTooLargeError(
+            self.problem,
+            estimate_bytes=self.estimate_bytes,
+            available_bytes=self.available_bytes,
+            levers=self.levers,
+            hint=hint,
+        )

@@ -1,7 +1,8 @@
 r"""LMI problems as data: matrix variables, affine matrix expressions, LMIs and SDPs.
 
-A formulation (:mod:`lmi.formulations.state_feedback`, :mod:`lmi.design.robust`, :mod:`lmi.design.output_feedback`)
-returns an :class:`SDP` built from these objects; nothing here knows about a solver.  The
+A formulation (:mod:`lmi.formulations.state_feedback`, :mod:`lmi.formulations.robust`,
+:mod:`lmi.formulations.output_feedback`, ...) returns an :class:`SDP` built from these
+objects; nothing here knows about a solver.  The
 same :class:`SDP` is compiled either directly into Clarabel's sparse conic form
 (:mod:`lmi.backends.sparse_clarabel`) or into a cvxpy problem (:mod:`lmi.backends.cvxpy_model`), and it can
 be evaluated at any point with NumPy (:meth:`LMI.matrix`, :meth:`SDP.violations`), which

@@ -12,7 +12,8 @@ DESIGN.md and are restated in every function's docstring.
 """
 
 from periodic.analysis.floquet import FloquetResult, floquet
-from periodic.analysis.h2 import continuous_h2_norm, h2_norm
+from periodic.analysis.h2 import continuous_h2_norm, h2_norm, h2_undefined_reason
+from periodic.analysis.hinf import HinfNorm, continuous_hinf_norm, discrete_hinf_norm, hinf_norm, peak_gain
 from periodic.design.certificate import Certificate, DesignResult, certify
 from periodic.design.h2_feedback import h2_output_feedback, h2_state_feedback, periodic_kalman
 from periodic.design.static_output_feedback import periodic_output_feedback
@@ -45,6 +46,12 @@ __all__ = [
     "floquet",
     "h2_norm",
     "continuous_h2_norm",
+    "h2_undefined_reason",
+    "hinf_norm",
+    "discrete_hinf_norm",
+    "continuous_hinf_norm",
+    "HinfNorm",
+    "peak_gain",
     "periodic_lyapunov_forward",
     "periodic_lyapunov_reverse",
     "continuous_periodic_lyapunov",

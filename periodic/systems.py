@@ -31,6 +31,7 @@ from typing import Callable, Union
 import numpy as np
 
 from periodic.errors import InvalidArgumentError
+from periodic.linalg.monodromy import reduce_breakpoints
 
 __all__ = [
     "DiscretePeriodicSystem",
@@ -319,6 +320,13 @@ class PeriodicFunction:
             )
 
 
+def _periodic_function(name: str, value, period: float) -> "PeriodicFunction":
+    """``value`` as a PeriodicFunction; one with the same period is reused (already validated)."""
+    if isinstance(value, PeriodicFunction) and value.period == float(period):
+        return value
+    return PeriodicFunction(name, value, period)
+
+
 class ContinuousPeriodicSystem(_PartitionMixin):
     r"""Continuous-time periodic system of period T.
 
@@ -338,11 +346,36 @@ class ContinuousPeriodicSystem(_PartitionMixin):
         T > 0.
     ncon, nmeas : int, keyword-only
         Generalized-plant partition (see module docstring).
+    breakpoints : sequence of float, keyword-only, optional
+        Switching times :math:`\tau_j \in [0, T)` where the coefficients may jump
+        (piecewise-defined A, B, C, D; e.g. the Meissner equation).  Validated (finite,
+        inside the period) and stored reduced modulo T, sorted and unique
+        (:func:`periodic.linalg.monodromy.reduce_breakpoints`).  Every computation that
+        integrates the system over the period splits its sub-intervals there
+        (:func:`periodic.linalg.monodromy.factor_grid`), so that the sixth-order Magnus
+        integration never straddles a jump.  Undeclared jumps are found too (located
+        and refined adaptively, :mod:`periodic.linalg.transition`), at some cost.
+
+    Attributes
+    ----------
+    breakpoints : tuple of float
+        The switching times, sorted in [0, T).
     """
 
     time = "continuous"
 
-    def __init__(self, A, B=None, C=None, D=None, *, period: float, ncon: int = 0, nmeas: int = 0):
+    def __init__(
+        self,
+        A,
+        B=None,
+        C=None,
+        D=None,
+        *,
+        period: float,
+        ncon: int = 0,
+        nmeas: int = 0,
+        breakpoints=None,
+    ):
         try:
             period = float(period)
         except (TypeError, ValueError):
@@ -350,19 +383,20 @@ class ContinuousPeriodicSystem(_PartitionMixin):
         if not np.isfinite(period) or period <= 0:
             raise InvalidArgumentError("period", f"must be a positive number, got {period!r}")
         self._T = period
-        fa = PeriodicFunction("A", A, period)
+        self._breakpoints = reduce_breakpoints(breakpoints, period, "breakpoints")
+        fa = _periodic_function("A", A, period)
         n = fa.shape[0]
         if fa.shape[0] != fa.shape[1]:
             raise InvalidArgumentError("A", f"must be square, got shape {fa.shape}")
-        fb = PeriodicFunction("B", B, period) if B is not None else PeriodicFunction("B", np.zeros((n, 0)), period)
+        fb = _periodic_function("B", B, period) if B is not None else PeriodicFunction("B", np.zeros((n, 0)), period)
         if fb.shape[0] != n:
             raise InvalidArgumentError("B", f"must have {n} rows (the state dimension), got {fb.shape[0]}")
         m = fb.shape[1]
-        fc = PeriodicFunction("C", C, period) if C is not None else PeriodicFunction("C", np.eye(n), period)
+        fc = _periodic_function("C", C, period) if C is not None else PeriodicFunction("C", np.eye(n), period)
         if fc.shape[1] != n:
             raise InvalidArgumentError("C", f"must have {n} columns (the state dimension), got {fc.shape[1]}")
         p = fc.shape[0]
-        fd = PeriodicFunction("D", D, period) if D is not None else PeriodicFunction("D", np.zeros((p, m)), period)
+        fd = _periodic_function("D", D, period) if D is not None else PeriodicFunction("D", np.zeros((p, m)), period)
         if fd.shape != (p, m):
             raise InvalidArgumentError("D", f"must have shape ({p}, {m}), got {fd.shape}")
         for f in (fa, fb, fc, fd):
@@ -381,6 +415,19 @@ class ContinuousPeriodicSystem(_PartitionMixin):
     def period(self) -> float:
         """The period T (seconds, or whatever time unit the data use)."""
         return self._T
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Switching times in [0, T), sorted (empty for smooth coefficients)."""
+        return self._breakpoints
+
+    def with_breakpoints(self, times) -> "ContinuousPeriodicSystem":
+        """A copy whose breakpoints are the union of these and ``times`` (validated likewise)."""
+        extra = reduce_breakpoints(times, self._T, "times")
+        return ContinuousPeriodicSystem(
+            self._fA, self._fB, self._fC, self._fD, period=self._T, ncon=self.ncon, nmeas=self.nmeas,
+            breakpoints=self._breakpoints + extra,
+        )
 
     def blocks(self) -> dict[str, Callable]:
         """Generalized-plant blocks as callables: B1, B2, C1, C2, D11, D12, D21, D22."""
@@ -401,7 +448,8 @@ class ContinuousPeriodicSystem(_PartitionMixin):
         """The w -> z system with u = 0."""
         b = self.blocks()
         return ContinuousPeriodicSystem(
-            self._fA, b["B1"] if self.n_disturbances else None, b["C1"], b["D11"], period=self._T
+            self._fA, b["B1"] if self.n_disturbances else None, b["C1"], b["D11"], period=self._T,
+            breakpoints=self._breakpoints,
         )
 
     def frozen(self, t: float):
@@ -411,9 +459,10 @@ class ContinuousPeriodicSystem(_PartitionMixin):
         return control.ss(self._fA(t), self._fB(t), self._fC(t), self._fD(t))
 
     def __repr__(self) -> str:
+        bp = f", breakpoints={len(self._breakpoints)}" if self._breakpoints else ""
         return (
             f"ContinuousPeriodicSystem(T={self._T:g}, n={self._n}, m={self._m}, p={self._p}, "
-            f"ncon={self.ncon}, nmeas={self.nmeas})"
+            f"ncon={self.ncon}, nmeas={self.nmeas}{bp})"
         )
 
 
@@ -444,15 +493,19 @@ class MechanicalSystem:
         (ndof, mu).
     Cz, Dzu : array_like or callable, optional
         Performance output on the state (shape (pz, 2 ndof)) and its control feedthrough.
+    breakpoints : sequence of float, optional
+        Switching times of piecewise-defined M, D, S, Q (see
+        :class:`ContinuousPeriodicSystem`); passed on to ``to_state_space``.
     """
 
-    def __init__(self, M, D, S, *, period: float, Qw=None, Qu=None, Cz=None, Dzu=None):
+    def __init__(self, M, D, S, *, period: float, Qw=None, Qu=None, Cz=None, Dzu=None, breakpoints=None):
         try:
             self.period = float(period)
         except (TypeError, ValueError):
             raise InvalidArgumentError("period", f"must be a positive number, got {period!r}") from None
         if not (np.isfinite(self.period) and self.period > 0):
             raise InvalidArgumentError("period", f"must be a positive number, got {period!r}")
+        self.breakpoints = reduce_breakpoints(breakpoints, self.period, "breakpoints")
         self.M = PeriodicFunction("M", M, period)
         ndof = self.M.shape[0]
         if self.M.shape != (ndof, ndof):
@@ -488,7 +541,7 @@ class MechanicalSystem:
         """First-order form with mass scaled by ``alpha`` and damping by ``beta``.
 
         Inputs are ``[w, u]`` (``ncon`` = number of controls); outputs are ``z`` (or the
-        full state when no ``Cz`` was given).
+        full state when no ``Cz`` was given).  The breakpoints are kept.
         """
         for label, v, lo in (("alpha", alpha, 0.0), ("beta", beta, -np.inf)):
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
@@ -524,4 +577,4 @@ class MechanicalSystem:
                 return np.concatenate([z, du], axis=-1)
         else:
             C, D = None, None
-        return ContinuousPeriodicSystem(A, B, C, D, period=self.period, ncon=mu)
+        return ContinuousPeriodicSystem(A, B, C, D, period=self.period, ncon=mu, breakpoints=self.breakpoints)

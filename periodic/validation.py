@@ -14,7 +14,7 @@ import numpy as np
 
 from periodic.errors import InvalidArgumentError
 
-__all__ = ["integer", "positive_integer", "positive_number", "nonnegative_number", "finite_array", "boolean", "instance"]
+__all__ = ["real_number", "integer", "positive_integer", "positive_number", "nonnegative_number", "finite_array", "boolean", "instance"]
 
 
 def integer(name: str, value, minimum: int | None = None) -> int:
@@ -43,6 +43,11 @@ def _real(name: str, value, what: str) -> float:
     if not np.isfinite(v):
         raise InvalidArgumentError(name, f"must be {what}, got {value!r}")
     return v
+
+
+def real_number(name: str, value) -> float:
+    """``value`` as a finite ``float``."""
+    return _real(name, value, "a finite number")
 
 
 def positive_number(name: str, value) -> float:

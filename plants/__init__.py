@@ -6,12 +6,13 @@ keyword parameters of those functions are the ``--param``/``--grid`` names.
 
 from __future__ import annotations
 
-from . import bo105, mathieu, rotor_blade
+from . import bo105, mathieu, meissner, rotor_blade
 
 BUILTIN = {
     "rotor-blade": rotor_blade.system,
     "mathieu": mathieu.system,
+    "meissner": meissner.system,
     "bo105": bo105.system,
 }
 
-__all__ = ["BUILTIN", "bo105", "mathieu", "rotor_blade"]
+__all__ = ["BUILTIN", "bo105", "mathieu", "meissner", "rotor_blade"]

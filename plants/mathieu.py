@@ -10,8 +10,10 @@ State ``[x, x']``; inputs ``[w, u]`` (``ncon = 1``); performance output
 ``z = [x; x'; u]`` so that the plant is also a well-posed H2 design problem.
 
 For c = 0 the monodromy has determinant one (Liouville), so the multipliers are
-either on the unit circle or a reciprocal real pair; with damping c they are scaled
-by exp(-c T / 2).  Inside the first instability tongue (e.g. a = 1, q = 0.2) the
+either on the unit circle (``floquet(...).stability == "marginal"`` in the stable regions
+of the Ince--Strutt chart, with an infinite H2 norm; on a transition curve the monodromy
+is a Jordan block at +1 or -1 and the class is ``"unstable"``) or a reciprocal real pair;
+with damping c they are scaled by exp(-c T / 2).  Inside the first instability tongue (e.g. a = 1, q = 0.2) the
 undamped oscillator is periodically unstable although every frozen-time system with
 a - 2q cos 2t > 0 is a (marginally) stable oscillator.
 """

@@ -16,7 +16,7 @@ any given t for :math:`x(t_0) = \rho_0 v_1` (v_1 the leading right singular vect
 grid of P periods from Magnus-6 transition factors of one period
 (:func:`periodic.linalg.transition.transition_factors`, rtol = 1e-12), reusing the factors
 period after period, and the norms of S random trajectories from the sphere
-:math:`\|x_0\| = \rho_0` (seeded).  The trajectories are propagated independently of
+:math:`\|x_0\| = \rho_0` (reproducible: drawn by ``numpy.random.default_rng(seed)``).  The trajectories are propagated independently of
 :math:`\Phi`: a vector recursion with its own transition factors on a grid twice as
 fine, so ``max_ratio`` = max ||x(t)|| / rho_bar(t) <= 1 is a genuine check of the bound.
 
@@ -55,6 +55,7 @@ from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward
 from periodic.transforms.discretize import sampled_noise_covariance, zoh_discretize
 from periodic.errors import InvalidArgumentError
 from periodic.simulation.discrete import white_noise_response
+from periodic.validation import integer, positive_integer, positive_number
 from periodic.linalg.transition import transition_factors
 
 __all__ = [
@@ -174,7 +175,7 @@ def trajectory_bound(
     t0 : float
         Initial time :math:`t_0`.
     seed : int
-        Seed of the initial conditions.
+        Initial conditions are drawn by ``numpy.random.default_rng(seed)`` (reproducible).
     rtol : float
         Relative accuracy of the transition factors.
 
@@ -184,15 +185,13 @@ def trajectory_bound(
     """
     if not isinstance(closed_loop, ContinuousPeriodicSystem):
         raise InvalidArgumentError("closed_loop", f"must be a ContinuousPeriodicSystem, got {type(closed_loop).__name__}")
-    for name, value, low in (("--periods", periods, 2), ("--samples", samples, 1), ("steps_per_period", steps_per_period, 1)):
-        if isinstance(value, bool) or int(value) != value or int(value) < low:
-            raise InvalidArgumentError(name, f"must be an integer >= {low}, got {value!r}")
-    if not (np.isfinite(rho0) and rho0 > 0):
-        raise InvalidArgumentError("--rho0", f"must be a positive number, got {rho0}")
-    P, S, N = int(periods), int(samples), int(steps_per_period)
+    P = integer("periods", periods, minimum=2)
+    S = positive_integer("samples", samples)
+    N = positive_integer("steps_per_period", steps_per_period)
+    rho0 = positive_number("rho0", rho0)
     T, n = closed_loop.period, closed_loop.n_states
     grid = t0 + T * np.arange(N + 1) / N
-    factors = transition_factors(closed_loop.A, grid, rtol=rtol).factors
+    factors = transition_factors(closed_loop.A, grid, rtol=rtol, breakpoints=closed_loop.breakpoints, period=T).factors
     Phi = np.empty((P * N + 1, n, n))
     Phi[0] = np.eye(n)
     for j in range(P * N):
@@ -206,7 +205,9 @@ def trajectory_bound(
         x0[outside] *= np.nextafter(1.0, 0.0)
     # The trajectories are propagated independently of Phi: vector recursion on a grid
     # twice as fine (its own transition factors), sampled at the bound's grid points.
-    fine = transition_factors(closed_loop.A, t0 + T * np.arange(2 * N + 1) / (2 * N), rtol=rtol).factors
+    fine = transition_factors(
+        closed_loop.A, t0 + T * np.arange(2 * N + 1) / (2 * N), rtol=rtol, breakpoints=closed_loop.breakpoints, period=T
+    ).factors
     states = np.empty((P * N + 1, S, n))
     states[0] = x0
     x = x0.T.copy()
@@ -289,19 +290,17 @@ def white_noise_responses(
     intensity : float
         Noise intensity: :math:`W = \mathrm{intensity}\cdot I` (Camino & Santos 2018: 100).
     seed : int
-        Seed of the noise.
+        The noise is drawn by ``numpy.random.default_rng(seed)`` (reproducible).
 
     Returns
     -------
     NoiseResponse
     """
     if not isinstance(plant, ContinuousPeriodicSystem) or plant.ncon == 0 or plant.n_disturbances == 0:
-        raise InvalidArgumentError("PLANT", "white-noise responses need a continuous plant with disturbances and controls")
-    if not (np.isfinite(intensity) and intensity > 0):
-        raise InvalidArgumentError("intensity", f"must be positive, got {intensity}")
-    for name, value in (("--noise-periods", periods), ("steps_per_period", steps_per_period)):
-        if isinstance(value, bool) or int(value) != value or int(value) < 2:
-            raise InvalidArgumentError(name, f"must be an integer >= 2, got {value!r}")
+        raise InvalidArgumentError("plant", "white-noise responses need a continuous plant with disturbances and controls")
+    intensity = positive_number("intensity", intensity)
+    periods = integer("periods", periods, minimum=2)
+    steps_per_period = integer("steps_per_period", steps_per_period, minimum=2)
     n, T = plant.n_states, plant.period
     idx = list(outputs.values())
     if not idx or min(idx) < 0 or max(idx) >= n:
@@ -324,7 +323,7 @@ def white_noise_responses(
     for r, i in enumerate(idx):
         C[r, i] = 1.0
         C[len(idx) + r, n + i] = 1.0
-    stacked = ContinuousPeriodicSystem(A, B, C, period=T)
+    stacked = ContinuousPeriodicSystem(A, B, C, period=T, breakpoints=plant.breakpoints)
     N = int(steps_per_period)
     disc = zoh_discretize(stacked, N)
     W = float(intensity) * np.eye(plant.n_disturbances)

@@ -74,12 +74,12 @@ class StateFeedbackGain:
         Raises
         ------
         InvalidArgumentError
-            The design holds no state-feedback gain ``K`` (e.g. a dynamic controller).
+            Naming ``design``: it holds no state-feedback gain ``K`` (e.g. a dynamic controller).
         """
         if "K" not in design:
             found = ", ".join(sorted(k for k in design if isinstance(design[k], np.ndarray) and design[k].ndim == 3))
             raise InvalidArgumentError(
-                "--design", f"holds no state-feedback gain K (found {found or 'no gains'}); sweeps need u = K x"
+                "design", f"holds no state-feedback gain K (found {found or 'no gains'}); sweeps need u = K x"
             )
         return cls(np.asarray(design["K"]), float(design["period"]), str(design["time"]), source)
 
@@ -105,19 +105,34 @@ class StateFeedbackGain:
         return h.hexdigest()
 
     def check_plant(self, plant) -> None:
-        """Raise unless the gain fits the plant (time kind, period, dimensions)."""
+        """Raise unless the gain fits the plant (time kind, period, dimensions).
+
+        Raises
+        ------
+        InvalidArgumentError
+            Naming ``gain`` (this gain does not fit: time kind, shape, period) or
+            ``plant`` (it has no control inputs).
+        """
         if plant.time != self.time:
-            raise InvalidArgumentError("--design", f"is a {self.time}-time gain, but the plant is {plant.time}-time")
+            raise InvalidArgumentError("gain", f"is a {self.time}-time gain, but the plant is {plant.time}-time")
         if plant.ncon == 0:
-            raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0)")
+            raise InvalidArgumentError("plant", "has no control inputs (ncon = 0)")
         if (self.n_controls, self.n_states) != (plant.ncon, plant.n_states):
             raise InvalidArgumentError(
-                "--design",
-                f"gain has shape {self.n_controls} x {self.n_states}, the plant needs {plant.ncon} x {plant.n_states}",
+                "gain",
+                f"has shape {self.n_controls} x {self.n_states}, the plant needs {plant.ncon} x {plant.n_states}",
+            )
+        if self.time == "continuous" and getattr(plant, "breakpoints", ()):
+            # The gain is stored as uniform samples with a trigonometric interpolant, which
+            # is accurate only for a smooth K(t); a switched plant's gain jumps.
+            raise InvalidArgumentError(
+                "plant",
+                "has breakpoints (switching coefficients): a gain stored as uniform samples cannot represent its "
+                "discontinuous K(t); design and sweep the sampled-data plant instead",
             )
         same = abs(float(plant.period) - float(self.period)) <= 1e-12 * max(1.0, float(self.period))
         if not same:
-            raise InvalidArgumentError("--design", f"period {self.period} differs from the plant's {plant.period}")
+            raise InvalidArgumentError("gain", f"period {self.period} differs from the plant's {plant.period}")
 
     def closed_loop(self, plant):
         """The w -> z closed loop (A + B2 K, B1, C1 + D12 K, D11) of ``plant`` with this gain.
@@ -128,5 +143,5 @@ class StateFeedbackGain:
         if isinstance(plant, DiscretePeriodicSystem):
             return state_feedback_loop(plant, self.samples)
         if not isinstance(plant, ContinuousPeriodicSystem):
-            raise InvalidArgumentError("PLANT", f"must be a periodic system, got {type(plant).__name__}")
+            raise InvalidArgumentError("plant", f"must be a periodic system, got {type(plant).__name__}")
         return state_feedback_loop(plant, self)

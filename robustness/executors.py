@@ -5,12 +5,12 @@ and yields ``(index, result)`` as tasks finish, in completion order.  The caller
 sweep driver) writes each finished chunk to disk at once, so an interrupted run loses at
 most the chunks in flight.
 
-* :class:`SerialExecutor` -- in this process (``--workers 1``).
+* :class:`SerialExecutor` -- in this process (one worker).
 * :class:`ProcessExecutor` -- ``concurrent.futures.ProcessPoolExecutor`` with the
   ``spawn`` start method (safe with threads in the parent, e.g. tqdm's monitor), at most
   ``2 * workers`` chunks in flight.
-* :class:`DaskExecutor` -- an existing ``distributed`` scheduler (``--dask ADDRESS``)
-  or a :class:`distributed.LocalCluster` on the loopback interface (``--dask local``);
+* :class:`DaskExecutor` -- an existing ``distributed`` scheduler (its address)
+  or a :class:`distributed.LocalCluster` on the loopback interface (``"local"``);
   the spec is scattered once to every worker, and results come back to the client,
   so the workers need no shared file system.
 
@@ -63,7 +63,7 @@ class ProcessExecutor:
 
     def __init__(self, workers: int):
         if workers < 1:
-            raise InvalidArgumentError("--workers", f"must be at least 1, got {workers}")
+            raise InvalidArgumentError("workers", f"must be at least 1, got {workers}")
         self.workers = int(workers)
         self.description = f"{self.workers} local processes"
         self._pool: ProcessPoolExecutor | None = None
@@ -105,7 +105,7 @@ class DaskExecutor:
 
     def __init__(self, address: str, workers: int):
         if not address:
-            raise InvalidArgumentError("--dask", "needs a scheduler address or 'local'")
+            raise InvalidArgumentError("address", "needs a scheduler address or 'local'")
         self.address = address
         self.workers = int(workers)
         self.description = (
@@ -118,7 +118,7 @@ class DaskExecutor:
         try:
             from distributed import Client, LocalCluster
         except ImportError:  # pragma: no cover - a declared dependency
-            raise InvalidArgumentError("--dask", "needs the 'distributed' package (pip install 'dask[distributed]')") from None
+            raise InvalidArgumentError("address", "needs the 'distributed' package (pip install 'dask[distributed]')") from None
         try:
             if self.address == "local":
                 self._cluster = LocalCluster(
@@ -134,7 +134,7 @@ class DaskExecutor:
                 self._client = Client(self.address, timeout="10s")
         except OSError as exc:
             self.__exit__(None)
-            raise InvalidArgumentError("--dask", f"cannot connect to {self.address!r} ({exc})") from None
+            raise InvalidArgumentError("address", f"cannot connect to {self.address!r} ({exc})") from None
         return self
 
     def __exit__(self, *exc):
@@ -161,10 +161,24 @@ class DaskExecutor:
 
 
 def make_executor(workers: int | None = None, dask: str | None = None):
-    """The executor for ``--workers N`` / ``--dask ADDRESS|local`` (see the module docstring)."""
+    """The executor for ``workers`` local processes or a Dask cluster (see the module docstring).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local worker processes (default: the CPUs available; 1 = in this process), or the
+        workers of a Dask LocalCluster.
+    dask : str, optional
+        ``"local"`` (a LocalCluster on the loopback interface) or a scheduler address.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Naming ``workers`` (fewer than one) or ``address`` (no Dask, or no connection).
+    """
     n = default_workers() if workers is None else int(workers)
     if n < 1:
-        raise InvalidArgumentError("--workers", f"must be at least 1, got {workers}")
+        raise InvalidArgumentError("workers", f"must be at least 1, got {workers}")
     if dask is not None:
         return DaskExecutor(dask, n)
     return SerialExecutor() if n == 1 else ProcessExecutor(n)

@@ -45,11 +45,11 @@ class GridAxis:
 
     def __post_init__(self):
         if not self.name.isidentifier():
-            raise InvalidArgumentError("--grid", f"{self.name!r} is not a valid parameter name")
+            raise InvalidArgumentError("name", f"{self.name!r} is not a valid parameter name")
         if len(self.values) < 1:
-            raise InvalidArgumentError("--grid", f"axis {self.name!r} has no values")
+            raise InvalidArgumentError("values", f"axis {self.name!r} has no values")
         if not all(math.isfinite(v) for v in self.values):
-            raise InvalidArgumentError("--grid", f"axis {self.name!r} has non-finite values")
+            raise InvalidArgumentError("values", f"axis {self.name!r} has non-finite values")
 
     @property
     def array(self) -> np.ndarray:
@@ -64,19 +64,29 @@ def _number(text: str, what: str, spec: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise InvalidArgumentError("--grid", f"{spec!r}: {what} {text!r} is not a number") from None
+        raise InvalidArgumentError("spec", f"{spec!r}: {what} {text!r} is not a number") from None
     if not math.isfinite(value):
-        raise InvalidArgumentError("--grid", f"{spec!r}: {what} must be finite")
+        raise InvalidArgumentError("spec", f"{spec!r}: {what} must be finite")
     return value
 
 
 def parse_axis(spec: str) -> GridAxis:
     """Parse ``NAME=LO:HI:COUNT`` or ``NAME=log:LO:HI:COUNT`` into a :class:`GridAxis`.
 
+    Parameters
+    ----------
+    spec : str
+        The axis: ``COUNT`` values from ``LO`` to ``HI`` (both included), evenly spaced,
+        or geometrically spaced after ``log:``.
+
+    Returns
+    -------
+    GridAxis
+
     Raises
     ------
     InvalidArgumentError
-        Malformed text, a non-integer or non-positive count, ``LO > HI``, ``LO == HI``
+        Naming ``spec``: malformed text, a non-integer or non-positive count, ``LO > HI``, ``LO == HI``
         with more than one point, or a log axis with ``LO <= 0``.
 
     Examples
@@ -87,32 +97,32 @@ def parse_axis(spec: str) -> GridAxis:
     (0.01, 0.1, 1.0)
     """
     if "=" not in spec:
-        raise InvalidArgumentError("--grid", f"expected NAME=LO:HI:COUNT or NAME=log:LO:HI:COUNT, got {spec!r}")
+        raise InvalidArgumentError("spec", f"expected NAME=LO:HI:COUNT or NAME=log:LO:HI:COUNT, got {spec!r}")
     name, _, body = spec.partition("=")
     name = name.strip()
     if not name.isidentifier():
-        raise InvalidArgumentError("--grid", f"{spec!r}: {name!r} is not a valid parameter name")
+        raise InvalidArgumentError("spec", f"{spec!r}: {name!r} is not a valid parameter name")
     parts = [p.strip() for p in body.split(":")]
     spacing = "linear"
     if parts and parts[0].lower() == "log":
         spacing, parts = "log", parts[1:]
     if len(parts) != 3:
-        raise InvalidArgumentError("--grid", f"expected NAME=LO:HI:COUNT or NAME=log:LO:HI:COUNT, got {spec!r}")
+        raise InvalidArgumentError("spec", f"expected NAME=LO:HI:COUNT or NAME=log:LO:HI:COUNT, got {spec!r}")
     lo = _number(parts[0], "LO", spec)
     hi = _number(parts[1], "HI", spec)
     try:
         count = int(parts[2])
     except ValueError:
-        raise InvalidArgumentError("--grid", f"{spec!r}: COUNT {parts[2]!r} is not an integer") from None
+        raise InvalidArgumentError("spec", f"{spec!r}: COUNT {parts[2]!r} is not an integer") from None
     if count < 1:
-        raise InvalidArgumentError("--grid", f"{spec!r}: COUNT must be at least 1, got {count}")
+        raise InvalidArgumentError("spec", f"{spec!r}: COUNT must be at least 1, got {count}")
     if lo > hi:
-        raise InvalidArgumentError("--grid", f"{spec!r}: LO must not exceed HI")
+        raise InvalidArgumentError("spec", f"{spec!r}: LO must not exceed HI")
     if lo == hi and count > 1:
-        raise InvalidArgumentError("--grid", f"{spec!r}: LO == HI gives one point, not {count}")
+        raise InvalidArgumentError("spec", f"{spec!r}: LO == HI gives one point, not {count}")
     if spacing == "log":
         if lo <= 0:
-            raise InvalidArgumentError("--grid", f"{spec!r}: a log axis needs LO > 0")
+            raise InvalidArgumentError("spec", f"{spec!r}: a log axis needs LO > 0")
         values = np.geomspace(lo, hi, count)
     else:
         values = np.linspace(lo, hi, count)
@@ -135,11 +145,11 @@ class TensorGrid:
 
     def __post_init__(self):
         if not self.axes:
-            raise InvalidArgumentError("--grid", "at least one --grid axis is required")
+            raise InvalidArgumentError("axes", "at least one axis is required")
         names = [a.name for a in self.axes]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise InvalidArgumentError("--grid", f"parameter {dup[0]!r} is given more than once")
+            raise InvalidArgumentError("axes", f"parameter {dup[0]!r} is given more than once")
 
     @property
     def names(self) -> tuple[str, ...]:

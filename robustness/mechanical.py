@@ -180,9 +180,10 @@ class ScaledMechanicalLoop:
     ----------
     model : periodic.systems.MechanicalSystem
         M(t), D(t), S(t), Q_u(t) (vectorized over times), period T.
-    gain : callable
+    gain : callable or None
         K(t), times (P,) -> (P, n_u, 2 ndof) (e.g. a
-        :class:`robustness.controller.StateFeedbackGain`), for ``u = K x``.
+        :class:`robustness.controller.StateFeedbackGain`), for ``u = K x``; ``None`` for
+        the open loop (u = 0: G keeps only :math:`-M^{-1}S`).
     factors : int
         Monodromy factors (sub-intervals of the period), default 4.
     rtol, atol : float
@@ -196,7 +197,7 @@ class ScaledMechanicalLoop:
     def __init__(
         self,
         model: MechanicalSystem,
-        gain: Callable[[np.ndarray], np.ndarray],
+        gain: Callable[[np.ndarray], np.ndarray] | None,
         *,
         factors: int = 4,
         rtol: float = 1e-10,
@@ -206,6 +207,13 @@ class ScaledMechanicalLoop:
     ):
         if not isinstance(model, MechanicalSystem):
             raise InvalidArgumentError("model", f"must be a MechanicalSystem, got {type(model).__name__}")
+        if getattr(model, "breakpoints", ()):
+            # The batched integrator steps on a uniform grid; a jump inside a step would
+            # defeat its step-doubling error estimate, so switched models take the
+            # per-point path (periodic.floquet aligns its factors with the breakpoints).
+            raise InvalidArgumentError(
+                "model", "has breakpoints (switching coefficients): the batched mass/damping path needs smooth M, D, S"
+            )
         if not (np.isfinite(rtol) and rtol > 0):
             raise InvalidArgumentError("rtol", f"must be positive, got {rtol}")
         if not (np.isfinite(atol) and atol >= 0):
@@ -231,12 +239,15 @@ class ScaledMechanicalLoop:
         r"""Lower block rows of G(t) and H(t), each of shape (len(t), ndof, n)."""
         t = np.asarray(t, dtype=float).reshape(-1)
         m = self.model
-        K = np.asarray(self.gain(t), dtype=float)
         nd = self.ndof
-        Qu = m.Qu(t)
-        if K.shape != (t.size, Qu.shape[-1], self.n):
-            raise InvalidArgumentError("gain", f"K(t) must have shape ({Qu.shape[-1]}, {self.n}), got {K.shape[1:]}")
-        QK = Qu @ K
+        if self.gain is None:  # open loop, u = 0
+            QK = np.zeros((t.size, nd, self.n))
+        else:
+            K = np.asarray(self.gain(t), dtype=float)
+            Qu = m.Qu(t)
+            if K.shape != (t.size, Qu.shape[-1], self.n):
+                raise InvalidArgumentError("gain", f"K(t) must have shape ({Qu.shape[-1]}, {self.n}), got {K.shape[1:]}")
+            QK = Qu @ K
         rhs = np.concatenate([QK[..., :nd] - m.S(t), QK[..., nd:], -m.D(t)], axis=-1)
         sol = np.linalg.solve(m.M(t), rhs)
         G = sol[..., : self.n]

@@ -51,15 +51,15 @@ class Distribution:
 
     def __post_init__(self):
         if self.kind not in _KINDS:
-            raise InvalidArgumentError("--perturb", f"unknown distribution {self.kind!r} (one of {', '.join(_KINDS)})")
+            raise InvalidArgumentError("kind", f"unknown distribution {self.kind!r} (one of {', '.join(_KINDS)})")
         if not (math.isfinite(self.a) and math.isfinite(self.b)):
-            raise InvalidArgumentError("--perturb", f"{self.name}: parameters must be finite")
+            raise InvalidArgumentError("a", f"{self.name}: the distribution parameters A and B must be finite")
         if self.kind in ("uniform", "loguniform") and not self.a < self.b:
-            raise InvalidArgumentError("--perturb", f"{self.name}: {self.kind} needs A < B")
+            raise InvalidArgumentError("b", f"{self.name}: {self.kind} needs A < B")
         if self.kind in ("loguniform", "lognormal") and self.a <= 0:
-            raise InvalidArgumentError("--perturb", f"{self.name}: {self.kind} needs A > 0")
+            raise InvalidArgumentError("a", f"{self.name}: {self.kind} needs A > 0")
         if self.kind in ("normal", "lognormal") and self.b <= 0:
-            raise InvalidArgumentError("--perturb", f"{self.name}: {self.kind} needs a positive spread B")
+            raise InvalidArgumentError("b", f"{self.name}: {self.kind} needs a positive spread B")
 
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """``size`` independent draws."""
@@ -76,15 +76,15 @@ class Distribution:
 
 
 def parse_distribution(spec: str) -> Distribution:
-    """Parse ``NAME=KIND:A:B`` (e.g. ``alpha=lognormal:1:0.3``)."""
+    """Parse ``NAME=KIND:A:B`` (e.g. ``alpha=lognormal:1:0.3``); errors name ``spec``."""
     name, sep, body = spec.partition("=")
     parts = body.split(":")
     if not sep or len(parts) != 3 or not name.strip().isidentifier():
-        raise InvalidArgumentError("--perturb", f"expected NAME=KIND:A:B, got {spec!r}")
+        raise InvalidArgumentError("spec", f"expected NAME=KIND:A:B, got {spec!r}")
     try:
         a, b = float(parts[1]), float(parts[2])
     except ValueError:
-        raise InvalidArgumentError("--perturb", f"{spec!r}: A and B must be numbers") from None
+        raise InvalidArgumentError("spec", f"{spec!r}: A and B must be numbers") from None
     return Distribution(name.strip(), parts[0].strip().lower(), a, b)
 
 
@@ -97,6 +97,7 @@ class SampleSet:
     distributions : tuple of Distribution
     count : int
     seed : int
+        The draws come from ``numpy.random.default_rng(seed)`` (reproducible).
     """
 
     distributions: tuple[Distribution, ...]
@@ -105,12 +106,12 @@ class SampleSet:
 
     def __post_init__(self):
         if not self.distributions:
-            raise InvalidArgumentError("--perturb", "at least one perturbed parameter is required")
+            raise InvalidArgumentError("distributions", "at least one perturbed parameter is required")
         names = [d.name for d in self.distributions]
         if len(set(names)) != len(names):
-            raise InvalidArgumentError("--perturb", "a parameter is perturbed twice")
+            raise InvalidArgumentError("distributions", "a parameter is perturbed twice")
         if isinstance(self.count, bool) or int(self.count) != self.count or self.count < 1:
-            raise InvalidArgumentError("--samples", f"must be a positive integer, got {self.count!r}")
+            raise InvalidArgumentError("count", f"must be a positive integer, got {self.count!r}")
         rng = np.random.default_rng(self.seed)
         values = np.stack([d.sample(rng, int(self.count)) for d in self.distributions], axis=-1)
         values.setflags(write=False)

@@ -3,7 +3,10 @@ r"""Figures of a robustness study, after Camino & Santos (ISMA 2018), Sec. 4.
 * :func:`plot_gamma_surface` -- the surface :math:`\gamma(\alpha, \beta)` (Fig. 5) with the
   plane :math:`\gamma = 1`;
 * :func:`plot_stability_region` -- the parameter plane coloured by stable
-  (:math:`\gamma < 1`) and unstable, with the boundary :math:`\gamma = 1` (Fig. 7);
+  (:math:`\gamma < 1`) and unstable, with the boundary :math:`\gamma = 1` (Fig. 7), and
+  marginal (:math:`\gamma = 1` to the accuracy of the sweep) where there is such a region,
+  e.g. the Ince--Strutt chart of the undamped Mathieu equation (McLachlan 1947), with
+  reference curves drawn on top;
 * :func:`plot_gamma_zoom` -- the surface restricted to the box around the boundary
   (Fig. 6);
 * :func:`plot_gamma_line` -- :math:`\gamma` along a one-parameter sweep;
@@ -56,16 +59,21 @@ def _axes3d(fig):
     return fig.add_subplot(projection="3d")
 
 
-def _plane(dataset):
-    """(x name, y name, x values, y values, gamma (nx, ny), note) of a >= 2-D sweep."""
-    gamma = dataset["spectral_radius"]
-    dims = list(gamma.dims)
+def _plane(dataset, variable: str = "spectral_radius"):
+    """(x name, y name, x values, y values, values (nx, ny), note) of a >= 2-D sweep
+    (the maximum over the parameters after the first two)."""
+    values = dataset[variable]
+    dims = list(values.dims)
     note = ""
     if len(dims) > 2:
-        gamma = gamma.max(dim=dims[2:])
+        values = values.max(dim=dims[2:])
         note = f" (max over {', '.join(dims[2:])})"
     x, y = dims[0], dims[1]
-    return x, y, dataset[x].values, dataset[y].values, gamma.transpose(x, y).values, note
+    return x, y, dataset[x].values, dataset[y].values, values.transpose(x, y).values, note
+
+
+def _loop_word(dataset) -> str:
+    return "open-loop" if dataset.attrs.get("loop") == "open" else "closed-loop"
 
 
 def boundary_box(gamma: np.ndarray) -> tuple[slice, slice]:
@@ -94,7 +102,7 @@ def _surface(ax, X, Y, G):
 
 
 def plot_gamma_surface(dataset, path) -> Path:
-    """The closed-loop spectral radius over the first two parameters (Camino & Santos 2018, Fig. 5)."""
+    """The spectral radius over the first two parameters (Camino & Santos 2018, Fig. 5)."""
     x, y, xv, yv, G, note = _plane(dataset)
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     fig = _figure((7.5, 5.5))
@@ -103,24 +111,74 @@ def plot_gamma_surface(dataset, path) -> Path:
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.set_zlabel(r"$\gamma = \max_i|\mu_i|$")
-    ax.set_title(f"closed-loop spectral radius{note}; red plane: $\\gamma = 1$")
+    ax.set_title(f"{_loop_word(dataset)} spectral radius{note}; red plane: $\\gamma = 1$")
     return _save(fig, path)
 
 
-def plot_stability_region(dataset, path) -> Path:
-    """Stable (gamma < 1) and unstable parts of the parameter plane (Camino & Santos 2018, Fig. 7)."""
+def plot_stability_region(dataset, path, curves=None, *, curve_legend: str = "reference curves") -> Path:
+    """Stable (gamma < 1) and unstable parts of the parameter plane (Camino & Santos 2018, Fig. 7).
+
+    Parameters
+    ----------
+    dataset : xarray.Dataset
+        A sweep (:func:`robustness.sweep.assemble_dataset`) over at least two parameters.
+    path : path
+        The PNG to write.
+    curves : mapping, optional
+        Reference curves drawn on top: label -> {parameter: values, other parameter:
+        values} (the two plotted parameters; e.g. the transition curves
+        :math:`a_r(q)`, :math:`b_r(q)` of :mod:`robustness.ince_strutt` over a Mathieu sweep);
+        each is labelled at its last point inside the plot.
+    curve_legend : str
+        Legend entry of the reference curves.
+
+    Notes
+    -----
+    Without a marginal region this is the two-colour chart of Fig. 7 with the contour
+    :math:`\\gamma = 1`.  Where points are marginal (the dataset's ``stability``
+    variable: :math:`|\\gamma - 1|` within the accuracy of the sweep) a third colour shows
+    them and the line drawn is the boundary of the unstable region instead (a contour
+    of :math:`\\gamma` at 1 would follow rounding errors there).
+    """
     from matplotlib.colors import ListedColormap
 
     x, y, xv, yv, G, note = _plane(dataset)
+    if "stability" in dataset:
+        _, _, _, _, S, _ = _plane(dataset, "stability")
+    else:
+        S = np.where(G < 1.0, 0, 2)
+    marginal = bool(np.any(S == 1))
     fig = _figure((7, 4.8))
     ax = fig.add_subplot()
-    ax.pcolormesh(xv, yv, (G >= 1.0).T.astype(float), cmap=ListedColormap(["gold", "tab:blue"]), vmin=0, vmax=1, shading="nearest")
-    if G.min() < 1.0 < G.max() and min(G.shape) > 1:
-        ax.contour(xv, yv, G.T, levels=[1.0], colors="k", linewidths=1.2)
+    if marginal:
+        cmap = ListedColormap(["gold", "yellowgreen", "tab:blue"])
+        ax.pcolormesh(xv, yv, S.T.astype(float), cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
+        if S.min() < 2 <= S.max() and min(S.shape) > 1:
+            ax.contour(xv, yv, (S == 2).T.astype(float), levels=[0.5], colors="k", linewidths=1.2)
+    else:
+        ax.pcolormesh(xv, yv, (G >= 1.0).T.astype(float), cmap=ListedColormap(["gold", "tab:blue"]), vmin=0, vmax=1, shading="nearest")
+        if G.min() < 1.0 < G.max() and min(G.shape) > 1:
+            ax.contour(xv, yv, G.T, levels=[1.0], colors="k", linewidths=1.2)
+    for k, (label, curve) in enumerate((curves or {}).items()):
+        cx, cy = np.asarray(curve[x], dtype=float), np.asarray(curve[y], dtype=float)
+        ax.plot(cx, cy, "--", color="tab:red", lw=1.0, label=curve_legend if k == 0 else None)
+        inside = np.flatnonzero((cx >= xv.min()) & (cx <= xv.max()) & (cy >= yv.min()) & (cy <= yv.max()))
+        if inside.size:
+            j = inside[-1]
+            ax.annotate(label, (cx[j], cy[j]), textcoords="offset points", xytext=(2, 2), fontsize=7, color="tab:red")
+    if curves:
+        ax.set_xlim(xv.min(), xv.max())
+        ax.set_ylim(yv.min(), yv.max())
+        ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    frac = float(np.mean(G >= 1.0))
-    ax.set_title(f"stable $\\gamma<1$ (yellow) / unstable (blue){note}: {100 * frac:.1f} % unstable")
+    if marginal:
+        words = ("asymptotically stable (yellow)", "marginal $\\gamma = 1$ (green)", "unstable (blue)")
+        shares = [f"{w} {100 * float(np.mean(S == c)):.1f} %" for c, w in enumerate(words) if np.any(S == c)]
+        ax.set_title(f"{_loop_word(dataset)}{note}: " + ", ".join(shares), fontsize=9)
+    else:
+        frac = float(np.mean(G >= 1.0))
+        ax.set_title(f"stable $\\gamma<1$ (yellow) / unstable (blue){note}: {100 * frac:.1f} % unstable")
     return _save(fig, path)
 
 
@@ -154,16 +212,24 @@ def plot_gamma_line(dataset, path) -> Path:
     return _save(fig, path)
 
 
-def plot_sweep(dataset, out_dir) -> dict[str, Path]:
-    """All sweep figures that apply to the dataset's dimension, written to ``out_dir``."""
+def plot_sweep(dataset, out_dir, curves=None, *, curve_legend: str = "reference curves") -> dict[str, Path]:
+    """All sweep figures that apply to the dataset's dimension, written to ``out_dir``.
+
+    ``curves`` are reference curves for the stability chart (:func:`plot_stability_region`).
+    The zoom on the boundary (Fig. 6) is drawn for closed-loop sweeps.
+    """
     out_dir = Path(out_dir)
     if dataset["spectral_radius"].ndim == 1:
         return {"gamma_line": plot_gamma_line(dataset, out_dir / "gamma_line.png")}
-    return {
+    figures = {
         "gamma_surface": plot_gamma_surface(dataset, out_dir / "gamma_surface.png"),
-        "stability_region": plot_stability_region(dataset, out_dir / "stability_region.png"),
-        "gamma_zoom": plot_gamma_zoom(dataset, out_dir / "gamma_zoom.png"),
+        "stability_region": plot_stability_region(
+            dataset, out_dir / "stability_region.png", curves, curve_legend=curve_legend
+        ),
     }
+    if dataset.attrs.get("loop") != "open":
+        figures["gamma_zoom"] = plot_gamma_zoom(dataset, out_dir / "gamma_zoom.png")
+    return figures
 
 
 def plot_trajectory_bound(bound, path, *, max_curves: int = 100) -> Path:

@@ -10,8 +10,9 @@ Every file is written to a temporary name in the same folder, flushed to disk an
 into place with :func:`os.replace`, so a reader -- or a run resumed after a crash or a
 ``kill -9`` -- sees either the complete file or none.  Chunk files are read with
 ``allow_pickle=False`` and carry the run's fingerprint, so a chunk of another run is
-refused instead of mixed in.  Resuming (``--resume``) requires the same fingerprint:
+refused instead of mixed in.  Resuming requires the same fingerprint:
 the same plant, controller, parameter points, chunking and accuracy settings.
+Errors name the argument of :meth:`ChunkStore.open` (``directory``, ``resume``).
 """
 
 from __future__ import annotations
@@ -83,7 +84,8 @@ class ChunkStore:
         Raises
         ------
         InvalidArgumentError
-            A different run is to be resumed, or an unfinished run would be overwritten.
+            Naming ``resume`` (a different run is to be resumed) or ``directory`` (an
+            unfinished run would be overwritten, or the manifest is unreadable).
         """
         directory = Path(directory)
         manifest = {"format": _FORMAT, **manifest}
@@ -94,19 +96,19 @@ class ChunkStore:
             try:
                 old = json.loads(path.read_text())
             except (OSError, json.JSONDecodeError) as exc:
-                raise InvalidArgumentError("--out", f"{path} is not a readable manifest ({exc})") from None
+                raise InvalidArgumentError("directory", f"{path} is not a readable manifest ({exc})") from None
         existing = store.finished()
         if resume and old is not None and old.get("fingerprint") != manifest["fingerprint"]:
             raise InvalidArgumentError(
-                "--resume", f"{directory} holds a different run (other plant, controller, grid or settings)"
+                "resume", f"{directory} holds a different run (other plant, controller, grid or settings)"
             )
         if not resume and existing:
             total = int(old["n_chunks"]) if old and "n_chunks" in old else None
             if total is not None and len(existing) < total:
                 raise InvalidArgumentError(
-                    "--out",
+                    "directory",
                     f"{directory} holds an unfinished run ({len(existing)} of {total} chunks): "
-                    "pass --resume to continue it, or choose another --out",
+                    "resume it, or choose another output folder",
                 )
             for index in existing:
                 store._chunk_path(index).unlink()
@@ -142,9 +144,9 @@ class ChunkStore:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
         except (OSError, ValueError) as exc:
-            raise InvalidArgumentError("--resume", f"{path} is not a readable chunk file ({exc})") from None
+            raise InvalidArgumentError("directory", f"{path} is not a readable chunk file ({exc})") from None
         if str(arrays.pop("_fingerprint", "")) != self.fingerprint or int(arrays.pop("_index", -1)) != index:
-            raise InvalidArgumentError("--resume", f"{path} belongs to another run")
+            raise InvalidArgumentError("directory", f"{path} belongs to another run")
         return arrays
 
     def write_dataset(self, dataset, name: str) -> Path:

@@ -1,11 +1,15 @@
-r"""Robustness sweeps: closed-loop Floquet multipliers over a set of plant parameters.
+r"""Robustness sweeps: Floquet multipliers over a set of plant parameters.
 
 Camino & Santos 2018, Sec. 2.3 and Figs 5--7: the controller :math:`u = K(t)x` designed at the
 nominal plant is connected to every plant of a parameter set, and the closed-loop
 stability margin :math:`\gamma = \max_i|\mu_i|` (spectral radius of the closed-loop
 monodromy; stable iff :math:`\gamma < 1`) is computed at every point, with the
 multipliers :math:`\mu_i` and, optionally, the closed-loop H2 norm (mean convention,
-Camino & Santos 2018, Lemma 5; ``inf`` for an unstable loop).
+Camino & Santos 2018, Lemma 5; ``inf`` for an unstable loop).  Without a controller
+(``gain=None``) the sweep is of the plant's own multipliers (u = 0): e.g. the
+Ince--Strutt stability chart of the Mathieu equation (McLachlan 1947), whose undamped
+stable region is *marginal* (:math:`\gamma = 1`), so every point is also classified
+as asymptotically stable, marginal or unstable (:func:`classify_stability`).
 
 Two evaluation paths, chosen by the caller through :class:`SweepSpec`:
 
@@ -28,7 +32,6 @@ and resumed run gives exactly the dataset of an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import sys
 import time
@@ -38,33 +41,69 @@ from pathlib import Path
 import numpy as np
 
 from periodic.errors import InvalidArgumentError
-from periodic.analysis.floquet import floquet
-from periodic.analysis.h2 import h2_norm
+from periodic.analysis.floquet import UNIT_CIRCLE_TOL, floquet
+from periodic.analysis.h2 import h2_norm, h2_undefined_reason
+from plants.loader import resolve
 
 from robustness.controller import StateFeedbackGain
 from robustness.executors import make_executor
 from robustness.mechanical import ScaledMechanicalLoop
 from robustness.store import ChunkStore
 
-__all__ = ["SweepSpec", "SweepResult", "evaluate_chunk", "run_sweep", "assemble_dataset", "resolve"]
+__all__ = [
+    "SweepSpec", "SweepResult", "STABILITY_CLASSES", "check_accuracy", "classify_stability",
+    "evaluate_chunk", "run_sweep", "assemble_dataset",
+]
 
 #: The parameters of the exact mass/damping scaling (Camino & Santos 2018, Sec. 2.3).
 SCALING_PARAMETERS = ("alpha", "beta")
 
+#: Codes of the dataset variable ``stability`` (its ``flag_values``/``flag_meanings``).
+STABILITY_CLASSES = ("asymptotic", "marginal", "unstable")
 
-def resolve(reference: str):
-    """The callable named by ``"package.module:function"``."""
-    module_name, sep, name = reference.partition(":")
-    if not sep or not module_name or not name:
-        raise InvalidArgumentError("PLANT", f"expected 'package.module:function', got {reference!r}")
+
+def check_accuracy(rtol: float, atol: float = 0.0) -> tuple[float, float]:
+    """Validate the accuracy target of a sweep (see :class:`SweepSpec`); return it as floats.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Naming ``rtol`` (not in (0, 1e-2)) or ``atol`` (negative or not finite).
+    """
     try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise InvalidArgumentError("PLANT", f"cannot import module {module_name!r} ({exc})") from None
-    func = getattr(module, name, None)
-    if not callable(func):
-        raise InvalidArgumentError("PLANT", f"{module_name!r} has no callable {name!r}")
-    return func
+        r, a = float(rtol), float(atol)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError("rtol", f"rtol and atol must be numbers, got {rtol!r}, {atol!r}") from None
+    if not (np.isfinite(r) and 0 < r < 1e-2):
+        raise InvalidArgumentError("rtol", f"must lie in (0, 1e-2), got {rtol}")
+    if not (np.isfinite(a) and a >= 0):
+        raise InvalidArgumentError("atol", f"must be a nonnegative number, got {atol}")
+    return r, a
+
+
+def classify_stability(spectral_radius, tolerance: float) -> np.ndarray:
+    r"""Stability class codes (indices into :data:`STABILITY_CLASSES`) from :math:`\gamma`.
+
+    ``asymptotic`` when :math:`\gamma < 1 - \tau`, ``marginal`` when
+    :math:`|\gamma - 1| \le \tau` (multipliers on the unit circle to the accuracy of the
+    computation: bounded solutions, the stable region of an undamped Mathieu or Hill
+    equation), ``unstable`` when :math:`\gamma > 1 + \tau` (growing solutions).  A
+    non-semisimple multiplier on the unit circle (linear growth, at the edges of a
+    Mathieu instability tongue) cannot be told from a semisimple one by :math:`\gamma`
+    alone and is classified marginal.
+
+    Parameters
+    ----------
+    spectral_radius : array_like
+        :math:`\gamma` at each point.
+    tolerance : float
+        :math:`\tau \ge 0`, the accuracy of :math:`\gamma`.
+    """
+    gamma = np.asarray(spectral_radius, dtype=float)
+    codes = np.full(gamma.shape, 1, dtype=np.int8)
+    codes[gamma < 1.0 - tolerance] = 0
+    codes[~(gamma <= 1.0 + tolerance)] = 2  # includes NaN / inf
+    return codes
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,11 +113,13 @@ class SweepSpec:
     Attributes
     ----------
     plant : str
-        ``"package.module:function"`` returning the plant for keyword parameters.
+        ``"package.module:function"`` returning the plant for keyword parameters (text,
+        so that the spec pickles for worker processes and Dask; resolved there by
+        :func:`plants.loader.resolve`).
     names : tuple of str
         The swept parameters (columns of a point array).
-    gain : StateFeedbackGain
-        The fixed controller ``u = K x``.
+    gain : StateFeedbackGain or None
+        The fixed controller ``u = K x``; ``None`` sweeps the open-loop plant (u = 0).
     fixed : tuple of (str, value)
         Parameters held fixed (passed to the plant function at every point).
     mechanical : str or None
@@ -92,15 +133,21 @@ class SweepSpec:
         path: relative accuracy ``rtol`` of the transition factors
         (:func:`periodic.analysis.floquet.floquet`).
     h2 : bool
-        Also compute the closed-loop H2 norm at every point (slow: one periodic
-        Lyapunov solve per point).
+        Also compute the H2 norm of the loop (closed, or the plant's w -> z channel in an
+        open-loop sweep) at every point (slow: one periodic Lyapunov solve per point).
     label : str
         How the plant was named by the user (for the records only).
+
+    Raises
+    ------
+    InvalidArgumentError
+        Naming ``fixed`` (a parameter both swept and fixed), ``names`` (not a scaling
+        on the mechanical path) or ``rtol``/``atol`` (:func:`check_accuracy`).
     """
 
     plant: str
     names: tuple[str, ...]
-    gain: StateFeedbackGain
+    gain: StateFeedbackGain | None
     fixed: tuple[tuple[str, object], ...] = ()
     mechanical: str | None = None
     rtol: float = 1e-10
@@ -113,24 +160,35 @@ class SweepSpec:
         object.__setattr__(self, "fixed", tuple(sorted(dict(self.fixed).items())))
         clash = sorted(set(self.names) & set(dict(self.fixed)))
         if clash:
-            raise InvalidArgumentError("--param", f"{clash[0]!r} is both swept (--grid) and fixed (--param)")
+            raise InvalidArgumentError("fixed", f"{clash[0]!r} is both swept and held fixed")
         if self.mechanical is not None:
             extra = sorted(set(self.names) - set(SCALING_PARAMETERS))
             if extra:
-                raise InvalidArgumentError("--grid", f"the scaled-mechanical path sweeps alpha/beta only, not {extra[0]!r}")
-        if not (np.isfinite(self.rtol) and 0 < self.rtol < 1e-2):
-            raise InvalidArgumentError("--rtol", f"must lie in (0, 1e-2), got {self.rtol}")
-        if not (np.isfinite(self.atol) and self.atol >= 0):
-            raise InvalidArgumentError("--atol", f"must be a nonnegative number, got {self.atol}")
+                raise InvalidArgumentError("names", f"the scaled-mechanical path sweeps alpha/beta only, not {extra[0]!r}")
+        check_accuracy(self.rtol, self.atol)
 
     @property
     def path(self) -> str:
         return "mechanical" if self.mechanical is not None else "per-point"
 
+    @property
+    def open_loop(self) -> bool:
+        """No controller: the plant's own multipliers (u = 0)."""
+        return self.gain is None
+
+    @property
+    def stability_tolerance(self) -> float:
+        r"""Half-width :math:`\tau` of the marginal band :math:`|\gamma - 1| \le \tau`
+        (:func:`classify_stability`): the unit-circle tolerance of
+        :attr:`periodic.analysis.floquet.FloquetResult.stability`
+        (:data:`periodic.analysis.floquet.UNIT_CIRCLE_TOL`), or ten times the accuracy
+        target of :math:`\gamma` (``rtol + atol``) when that is larger."""
+        return max(UNIT_CIRCLE_TOL, 10.0 * (self.rtol + self.atol))
+
     def identity(self) -> dict:
         """What determines the results (JSON-ready): the fingerprint of a run hashes this."""
         desc = self.describe()
-        for cosmetic in ("plant_label", "controller"):
+        for cosmetic in ("plant_label", "controller", "loop"):  # "loop" follows from controller_sha256
             desc.pop(cosmetic)
         return desc
 
@@ -146,11 +204,12 @@ class SweepSpec:
             "plant": self.plant,
             "plant_label": self.label or self.plant,
             "path": self.path,
+            "loop": "open" if self.open_loop else "closed",
             "mechanical_model": self.mechanical,
             "names": list(self.names),
             "fixed": {k: v for k, v in self.fixed},
-            "controller": self.gain.source,
-            "controller_sha256": self.gain.fingerprint(),
+            "controller": "none (open loop, u = 0)" if self.open_loop else self.gain.source,
+            "controller_sha256": None if self.open_loop else self.gain.fingerprint(),
             "rtol": self.rtol,
             "atol": self.atol,
             "h2": self.h2,
@@ -187,30 +246,38 @@ class _MechanicalEvaluator:
         if self.spec.h2:
             out["h2_norm"] = np.array(
                 [
-                    _h2(self.spec.gain.closed_loop(self.model.to_state_space(alpha=a, beta=b)), g)
+                    _h2(_loop(self.spec.gain, self.model.to_state_space(alpha=a, beta=b)), g, self.spec.stability_tolerance)
                     for a, b, g in zip(cols["alpha"], cols["beta"], res.spectral_radius)
                 ]
             )
         return out
 
 
+def _loop(gain, plant):
+    """The loop a sweep analyses: the closed loop with ``gain``, or the plant's w -> z
+    channel (all of it for a plant without controls) in an open-loop sweep."""
+    if gain is not None:
+        return gain.closed_loop(plant)
+    return plant.performance_channel() if plant.ncon else plant
+
+
 class _PerPointEvaluator:
-    """Generic path: build the plant at each point, Floquet analysis of the closed loop."""
+    """Generic path: build the plant at each point, Floquet analysis of the (closed) loop."""
 
     def __init__(self, spec: SweepSpec):
         self.factory = resolve(spec.plant)
         self.spec = spec
 
     def __call__(self, points: np.ndarray) -> dict[str, np.ndarray]:
-        n = self.spec.gain.n_states
+        n = None if self.spec.open_loop else self.spec.gain.n_states
         P = points.shape[0]
         out = {
-            "log_multipliers": np.empty((P, n), dtype=complex),
             "spectral_radius": np.empty(P),
             "steps": np.zeros(P, dtype=np.int64),
             "error_estimate": np.zeros(P),
             "converged": np.ones(P, dtype=bool),
         }
+        logs = []
         h2 = np.empty(P)
         fixed = dict(self.spec.fixed)
         for i, point in enumerate(points):
@@ -218,24 +285,37 @@ class _PerPointEvaluator:
             try:
                 plant = self.factory(**params)
             except (TypeError, ValueError) as exc:
-                raise InvalidArgumentError("--grid", f"{self.spec.plant} at {params}: {exc}") from None
-            closed = self.spec.gain.closed_loop(plant)
-            fl = floquet(closed, rtol=self.spec.rtol)
-            out["log_multipliers"][i] = fl.log_multipliers
+                raise InvalidArgumentError("points", f"{self.spec.plant} at {params}: {exc}") from None
+            loop = _loop(self.spec.gain, plant)
+            fl = floquet(loop, rtol=self.spec.rtol)
+            if n is None:
+                n = fl.log_multipliers.size
+            elif fl.log_multipliers.size != n:
+                raise InvalidArgumentError(
+                    "points", f"{self.spec.plant} at {params} has {fl.log_multipliers.size} states, not {n} as elsewhere"
+                )
+            logs.append(fl.log_multipliers)
             out["spectral_radius"][i] = fl.spectral_radius
             if fl.time == "continuous":
                 out["steps"][i] = fl.factors * fl.details["steps_per_interval"]
                 out["error_estimate"][i] = fl.details["factor_error_estimate"]
             if self.spec.h2:
-                h2[i] = _h2(closed, fl.spectral_radius)
+                h2[i] = _h2(loop, fl.spectral_radius, self.spec.stability_tolerance, fl)
+        out["log_multipliers"] = np.array(logs, dtype=complex).reshape(P, n or 0)
         if self.spec.h2:
             out["h2_norm"] = h2
         return out
 
 
-def _h2(closed, gamma: float) -> float:
-    """Closed-loop H2 norm (inf when unstable: the periodic gramian does not exist)."""
-    return float(h2_norm(closed)) if gamma < 1.0 else float("inf")
+def _h2(loop, gamma: float, tolerance: float, fl=None) -> float:
+    """H2 norm of the loop; inf where it is undefined: not asymptotically stable
+    (:math:`\\gamma \\ge 1 -` ``tolerance``, the periodic gramian does not exist) or, from the
+    point's Floquet result ``fl``, any reason of :func:`periodic.analysis.h2.h2_undefined_reason`."""
+    if not gamma < 1.0 - tolerance:
+        return float("inf")
+    if fl is not None and h2_undefined_reason(loop, fl) is not None:
+        return float("inf")
+    return float(h2_norm(loop))
 
 
 _EVALUATORS: dict[str, object] = {}
@@ -361,7 +441,7 @@ def run_sweep(
     from tqdm import tqdm
 
     if tuple(points.names) != spec.names:
-        raise InvalidArgumentError("--grid", f"points are over {points.names}, the spec sweeps {spec.names}")
+        raise InvalidArgumentError("points", f"are over {points.names}, the spec sweeps {spec.names}")
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise InvalidArgumentError("chunk_size", f"must be at least 1, got {chunk_size}")
@@ -382,11 +462,11 @@ def run_sweep(
     t0 = time.perf_counter()
     done_points = sum(min(chunk_size, points.size - i * chunk_size) for i in reused)
     executor = make_executor(workers, dask)
-    with tqdm(
-        total=points.size, initial=done_points, unit="pt", desc="sweep", file=sys.stderr, disable=not progress,
-        mininterval=0.5, dynamic_ncols=True,
-    ) as bar:
-        with executor as ex:
+    with executor as ex:  # connect first: a failing cluster leaves no progress bar behind
+        with tqdm(
+            total=points.size, initial=done_points, unit="pt", desc="sweep", file=sys.stderr, disable=not progress,
+            mininterval=0.5, dynamic_ncols=True,
+        ) as bar:
             try:
                 for index, result in ex.map_unordered(evaluate_chunk, spec, tasks()):
                     store.write(index, result)
@@ -402,18 +482,19 @@ def assemble_dataset(store: ChunkStore, points, spec: SweepSpec):
     """The labelled dataset of a finished run, read from its chunk files.
 
     Variables (dimensions: the parameter axes, ``sample`` for Monte-Carlo sets, and
-    ``multiplier``): ``spectral_radius`` (gamma), ``stable`` (gamma < 1),
+    ``multiplier``): ``spectral_radius`` (gamma), ``stable`` (asymptotically: gamma < 1 - tol),
     ``multipliers_real``/``multipliers_imag`` (sorted by decreasing modulus),
     ``multiplier_log_modulus`` (log|mu|, finite where mu underflows), ``steps``,
     ``error_estimate`` (absolute error of gamma on the mechanical path, relative error of
-    the transition factors on the per-point path), ``converged`` and optionally
-    ``h2_norm``.
+    the transition factors on the per-point path), ``converged``, ``stability`` (codes
+    0, 1, 2 = :data:`STABILITY_CLASSES`, :func:`classify_stability` with the spec's
+    :attr:`SweepSpec.stability_tolerance`) and optionally ``h2_norm``.
     """
     import xarray as xr
 
     missing = sorted(set(range(store.n_chunks)) - set(store.finished()))
     if missing:
-        raise InvalidArgumentError("--resume", f"chunks {missing[:5]} are missing from {store.directory}")
+        raise InvalidArgumentError("store", f"chunks {missing[:5]} are missing from {store.directory}")
     parts = [store.read(i) for i in range(store.n_chunks)]
     data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     shape, dims = tuple(points.shape), tuple(points.dims)
@@ -431,9 +512,21 @@ def assemble_dataset(store: ChunkStore, points, spec: SweepSpec):
         if spec.mechanical is not None
         else "estimated relative error of the monodromy factors (periodic.analysis.floquet)"
     )
+    loop = "open-loop" if spec.open_loop else "closed-loop"
+    tol = spec.stability_tolerance
+    codes = classify_stability(gamma, tol)
     variables = {
-        "spectral_radius": (dims, gamma, {"long_name": "closed-loop spectral radius gamma = max|mu_i|"}),
-        "stable": (dims, gamma < 1.0, {"long_name": "asymptotically stable (gamma < 1)"}),
+        "spectral_radius": (dims, gamma, {"long_name": f"{loop} spectral radius gamma = max|mu_i|"}),
+        "stable": (dims, codes == 0, {"long_name": f"asymptotically stable (gamma < 1 - tol, tol = {tol:g})"}),
+        "stability": (
+            dims,
+            codes,
+            {
+                "long_name": f"stability class: asymptotic gamma < 1 - tol, marginal |gamma - 1| <= tol, unstable; tol = {tol:g}",
+                "flag_values": np.arange(len(STABILITY_CLASSES), dtype=np.int8),
+                "flag_meanings": " ".join(STABILITY_CLASSES),
+            },
+        ),
         "multipliers_real": (mdims, grid(modulus * np.cos(data["angle"])), {"long_name": "Re mu_i"}),
         "multipliers_imag": (mdims, grid(modulus * np.sin(data["angle"])), {"long_name": "Im mu_i"}),
         "multiplier_log_modulus": (mdims, grid(data["log_modulus"]), {"long_name": "log|mu_i|"}),
@@ -442,14 +535,21 @@ def assemble_dataset(store: ChunkStore, points, spec: SweepSpec):
         "converged": (dims, grid(data["converged"]), {"long_name": "error estimate <= rtol"}),
     }
     if "h2_norm" in data:
-        variables["h2_norm"] = (dims, grid(data["h2_norm"]), {"long_name": "closed-loop H2 norm (mean convention)"})
+        variables["h2_norm"] = (dims, grid(data["h2_norm"]), {"long_name": f"{loop} H2 norm (mean convention)"})
     coords = dict(points.coords())
     coords["multiplier"] = ("multiplier", np.arange(n))
     desc = spec.describe()
+    if spec.open_loop:
+        convention = "mu = eigenvalues of the plant's monodromy (open loop, u = 0); stable iff gamma < 1"
+        reference = "McLachlan 1947 (Ince-Strutt chart of the Mathieu equation); Camino & Santos 2018, Sec. 2.3"
+    else:
+        convention = "mu = eigenvalues of the closed-loop monodromy (u = K x); stable iff gamma < 1"
+        reference = "Camino & Santos, ISMA 2018, Sec. 2.3 and Figs 5-7"
     attrs = {
-        "title": f"closed-loop Floquet sweep of {desc['plant_label']}",
-        "convention": "mu = eigenvalues of the closed-loop monodromy (u = K x); stable iff gamma < 1",
-        "reference": "Camino & Santos, ISMA 2018, Sec. 2.3 and Figs 5-7",
+        "title": f"{loop} Floquet sweep of {desc['plant_label']}",
+        "loop": "open" if spec.open_loop else "closed",
+        "convention": convention,
+        "reference": reference,
         "spec": json.dumps(desc, sort_keys=True, default=str),
         "fingerprint": store.fingerprint,
     }

@@ -1,9 +1,15 @@
 """``pstudio``: the Periodic Studio command line (contract in DESIGN.md).
 
-Errors follow one contract: a single line on stderr starting with ``error:``, exit
+This module holds the parser, the dispatch to the sub-commands (:mod:`studio.commands`:
+each has a ``run`` returning the JSON document and a ``print_result`` for the human
+summary) and the error contract: a single line on stderr starting with ``error:``, exit
 status 2 for bad input (:class:`periodic.InvalidArgumentError`, bad options), 1 for a
-numerical failure (:class:`periodic.NumericalError`), and no traceback unless ``--debug``.
-With ``--json`` exactly one JSON object is written to stdout.
+numerical failure (:class:`periodic.NumericalError`), and no traceback unless
+``--debug``.  With ``--json`` exactly one JSON object is written to stdout.
+
+Libraries name their own arguments in their errors (``rtol``, ``workers``, ``axes``);
+:data:`FLAGS` maps those names to the flag that carries them in each sub-command, and
+the ``error:`` line shows the flag.
 """
 
 from __future__ import annotations
@@ -16,7 +22,32 @@ import traceback
 
 from periodic import InvalidArgumentError, NumericalError
 
-__all__ = ["main"]
+__all__ = ["FLAGS", "main"]
+
+#: Per sub-command: the argument name a library error carries -> the flag (or positional)
+#: that sets it.  Names not listed are shown as they are (plant parameters, matrices).
+FLAGS: dict[str, dict[str, str]] = {
+    "analyze": {
+        "reference": "PLANT", "rtol": "--rtol", "intervals": "--intervals",
+        "breakpoints": "--breakpoints", "times": "--breakpoints",
+    },
+    "design": {"reference": "PLANT", "points": "--box-points"},
+    "identify": {"path": "DATA.npz", "period": "--period", "order": "--order", "decimate": "--decimate"},
+    "sweep": {
+        "reference": "PLANT", "plant": "PLANT", "axes": "--grid", "names": "--grid", "points": "--grid",
+        "fixed": "--param", "gain": "--design", "design": "--design", "rtol": "--rtol", "atol": "--atol",
+        "workers": "--workers", "chunk_size": "--chunk-size", "address": "--dask", "dask": "--dask",
+        "directory": "--out", "store": "--out", "resume": "--resume",
+    },
+    "bound": {
+        "reference": "PLANT", "plant": "PLANT", "gain": "--design", "design": "--design", "periods": "--periods",
+        "samples": "--samples", "rho0": "--rho0", "steps_per_period": "--steps-per-period",
+        "noise_periods": "--noise-periods", "noise_intensity": "--noise-intensity", "intensity": "--noise-intensity",
+    },
+    "bo105": {"out": "--out", "quick": "--quick"},
+    "demo": {"out": "--out"},
+}
+
 
 
 class _UsageError(Exception):
@@ -58,184 +89,217 @@ def _emit(result: dict, as_json: bool, human) -> None:
         human(result)
 
 
-def _print_analysis(r: dict) -> None:
-    unit = "s" if r["time"] == "continuous" else "samples"
-    fl = r["floquet"]
-    print(f"{r['time']} periodic system, period {r['period']} {unit}, {r['n_states']} states")
-    print(f"spectral radius {fl['spectral_radius']:.12g} -> {'stable' if fl['stable'] else 'UNSTABLE'}")
-    label = "exponent log(mu)/T" if r["time"] == "continuous" else "exponent mu^(1/N)"
-    print(f"{'multiplier':>36}   {label}")
-    for (mr, mi), (er, ei) in zip(fl["multipliers"], fl["exponents"]):
-        print(f"{mr:>17.10g} {mi:+.10g}j   {er:.10g} {ei:+.10g}j")
-    h2 = r["h2_norm"]
-    print("H2 norm: " + ("undefined (unstable or feedthrough)" if h2 is None else f"{h2:.12g}"))
-    print(f"Liouville check: relative error {fl['liouville_error']:.2e}")
+def _params(args) -> dict:
+    from studio.plant_loader import parse_params
 
+    return parse_params(args.param)
+
+
+def _breakpoints(text: str | None):
+    """``--breakpoints t1,t2,...`` as floats (None when not given)."""
+    if text is None:
+        return None
+    times = []
+    for item in text.split(","):
+        try:
+            times.append(float(item))
+        except ValueError:
+            raise InvalidArgumentError("--breakpoints", f"expected numbers t1,t2,..., got {item.strip()!r}") from None
+    return times
+
+
+# -- dispatch: parsed arguments -> commands.<name>.run(...), then the printer ------------------
 
 def _cmd_analyze(args) -> int:
-    from studio.commands.analyze import analyze
-    from studio.plant_loader import load_plant, parse_params
+    from studio.commands import analyze
 
-    system = load_plant(args.plant, parse_params(args.param))
-    result = analyze(system)
-    result["plant"] = args.plant
-    _emit(result, args.json, _print_analysis)
+    doc = analyze.run(
+        args.plant, _params(args), rtol=args.rtol, intervals=args.intervals, breakpoints=_breakpoints(args.breakpoints),
+        hinf=args.hinf,
+    )
+    _emit(doc, args.json, analyze.print_result)
     return 0
-
-
-def _print_design(r: dict) -> None:
-    cl = r["closed_loop"]
-    print(f"method {r['method']} ({r['solver']['name']}), {r['solver']['time_s']:.3f} s, status {r['solver']['status']}")
-    ol = r["h2_open_loop"]
-    print(f"H2 open loop   {'unstable' if ol is None else format(ol, '.10g')}")
-    print(f"H2 closed loop {r['h2_closed_loop']:.10g}  (certified; design objective {r['objective']})")
-    print(f"closed-loop spectral radius {cl['spectral_radius']:.10g} -> {'stable' if cl['stable'] else 'UNSTABLE'}")
-    for row in r["details"].get("vertices", []):
-        print(
-            f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
-            f"spectral radius {row['spectral_radius']:.6g}"
-        )
-    cv = r["details"].get("control_variance")
-    if cv:
-        kind = "max over steps" if cv["per_step"] else "mean over the period"
-        value = max(cv["certified_per_step"]) if cv["per_step"] else cv["certified_mean"]
-        print(f"control variance ({kind}) {value:.8g} <= bound {cv['bound']:.8g}{' (active)' if cv['active'] else ''}")
-    sd = r["details"].get("sampled_data")
-    if sd:
-        line = f"sampled-data design, N = {sd['steps']} samples per period"
-        if sd.get("excess_over_continuous") is not None:
-            line += f"; continuous optimum (PRDE) {sd['continuous_optimum']:.10g}, excess {100 * sd['excess_over_continuous']:+.3f} %"
-        print(line)
-    box = r["details"].get("box_check")
-    if box:
-        w = box["worst"]
-        print(
-            f"box grid ({box['points']} points): {'all stable' if box['stable'] else 'UNSTABLE somewhere'}, "
-            f"max spectral radius {box['max_spectral_radius']:.6g}, worst H2 {w['h2']:.8g} at {w['point']}"
-        )
 
 
 def _cmd_design(args) -> int:
-    from studio.commands.design import robust_box, run_design, save_design, split_params
-    from studio.plant_loader import load_plant, parse_params
+    from studio.commands import design
 
-    options, plant_params = split_params(parse_params(args.param))
-    box = None
-    if args.box_points is not None and args.method != "robust-lmi":
-        raise InvalidArgumentError("--box-points", "applies to --method robust-lmi only")
-    points = 4 if args.box_points is None else args.box_points
-    if points != 0 and points < 2:
-        raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {points}")
-    ranged = any(isinstance(v, str) and ":" in v for v in plant_params.values())
-    if ranged and args.method not in ("robust-lmi", "pof-lmi"):
-        name = next(k for k, v in plant_params.items() if isinstance(v, str) and ":" in v)
-        raise InvalidArgumentError("--param", f"{name}={plant_params[name]}: ranges LO:HI apply to robust-lmi and pof-lmi only")
-    if args.method == "robust-lmi" or (args.method == "pof-lmi" and ranged):
-        centre, corners, ranges, fixed = robust_box(plant_params)
-        system = load_plant(args.plant, centre)
-        options["vertices"] = [load_plant(args.plant, corner) for corner in corners]
-        box = ranges if args.method == "robust-lmi" else None
-    else:
-        system = load_plant(args.plant, plant_params)
-    result = run_design(system, args.method, options)
-    if box is not None and points:
-        from lmi.design.box_check import check_box
-
-        check = check_box(
-            lambda **p: load_plant(args.plant, p), box, result.controller["K"], points=points, fixed=fixed
-        )
-        result.details["box_check"] = check.to_dict()
-    doc = result.to_dict()
-    doc["plant"] = args.plant
-    if args.save:
-        doc["saved"] = str(save_design(result, args.save, args.plant, plant_params))
-    _emit(doc, args.json, _print_design)
+    doc = design.run(args.plant, args.method, _params(args), box_points=args.box_points, save=args.save)
+    _emit(doc, args.json, design.print_result)
     return 0
 
 
-def _print_identify(r: dict) -> None:
-    print(f"identified order {r['order']} (period {r['period']}), normalized output error {r['fit']:.3e}")
-    fl = r["floquet"]
-    print(f"model spectral radius {fl['spectral_radius']:.8g} -> {'stable' if fl['stable'] else 'UNSTABLE'}")
-    print(f"model written to {r['model']}; singular values plotted in {r['plot']}")
-
-
 def _cmd_identify(args) -> int:
-    from pathlib import Path
+    from studio.commands import identify
 
-    from periodic.identification.subspace import identify, load_records, plot_singular_values, save_model
+    doc = identify.run(args.data, args.period, args.order, decimate=args.decimate, out=args.out)
+    _emit(doc, args.json, identify.print_result)
+    return 0
 
-    records = load_records(args.data)
-    result = identify(records.u, records.y, args.period, args.order, decimate=args.decimate, phase=records.phase)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = Path(args.data).stem
-    doc = result.as_dict()
-    doc["model"] = str(save_model(result.system, out / f"{stem}_model.npz"))
-    doc["plot"] = str(plot_singular_values(result, out / f"{stem}_singular_values.png"))
-    _emit(doc, args.json, _print_identify)
+
+def _cmd_sweep(args) -> int:
+    from studio.commands import sweep
+
+    doc = sweep.run(
+        args.plant, args.grid, _params(args), open_loop=args.open_loop, design=args.design, out=args.out,
+        workers=args.workers, dask=args.dask, resume=args.resume, h2=args.h2, chunk_size=args.chunk_size,
+        rtol=args.rtol, atol=args.atol, progress=not args.no_progress,
+    )
+    _emit(doc, args.json, sweep.print_result)
+    return 0
+
+
+def _cmd_bound(args) -> int:
+    from studio.commands import bound
+
+    doc = bound.run(
+        args.plant, _params(args), design=args.design, periods=args.periods, samples=args.samples, rho0=args.rho0,
+        steps_per_period=args.steps_per_period, seed=args.random_state, noise=args.noise,
+        noise_periods=args.noise_periods, noise_intensity=args.noise_intensity, out=args.out,
+    )
+    _emit(doc, args.json, bound.print_result)
+    return 0
+
+
+def _cmd_bo105(args) -> int:
+    from studio.commands import bo105
+
+    _emit(bo105.run(quick=args.quick, out=args.out), args.json, bo105.print_result)
     return 0
 
 
 def _cmd_demo(args) -> int:
-    from studio.workflows.demo import run_demo
+    from studio.commands import demo
 
-    out = run_demo(args.out, progress=sys.stderr)
-    print(f"report written to {out}", file=sys.stderr)
+    demo.print_result(demo.run(args.out))
     return 0
 
 
-def _build_parser() -> _Parser:
-    parser = _Parser(prog="pstudio", description="Periodic Studio: analysis and design of periodic linear systems.")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
-    _add = sub.add_parser
+# -- the parser ------------------------------------------------------------------------
 
-    def add_parser(name, **kwargs):  # every sub-command also accepts --debug
-        p = _add(name, **kwargs)
-        p.add_argument("--debug", action="store_true", help="show tracebacks")
-        return p
-
-    sub.add_parser = add_parser
-    sub.required = True
-
-    p = sub.add_parser("analyze", help="Floquet multipliers/exponents and H2 norm of a plant")
-    p.add_argument("plant", metavar="PLANT", help="built-in name, .npz/.json file, or module:function")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter (repeatable)")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    p.set_defaults(func=_cmd_analyze)
-
+def _method_help() -> str:
     from studio.commands.design import METHODS
 
-    p = sub.add_parser("design", help="design a periodic controller and certify it")
-    p.add_argument("plant", metavar="PLANT", help="built-in name, .npz/.json generalized plant, or module:function")
-    p.add_argument("--method", required=True, choices=sorted(METHODS), help="design method")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter or design option")
-    p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
-    p.add_argument(
-        "--box-points", type=int, metavar="P",
-        help="robust-lmi: check the gain on a P-point grid per box axis (default 4; 0 = corners only)",
-    )
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    p.set_defaults(func=_cmd_design)
+    lines = ["design methods:"]
+    lines += [f"  {m.name:<11} {m.summary}" for m in METHODS.values()]
+    lines += ["", "design options (--param NAME=VALUE; the other parameters go to the plant):"]
+    lines += [f"  {m.name:<11} {', '.join(sorted(m.options)) or '(none)'}" for m in METHODS.values()]
+    return "\n".join(lines)
 
-    p = sub.add_parser("identify", help="periodic subspace identification from u/y records (.npz)")
+
+def _build_parser() -> _Parser:
+    from plants import BUILTIN
+    from studio.commands.design import METHODS
+
+    plant_help = f"built-in name ({', '.join(BUILTIN)}), plant file (.npz/.json), or module:function"
+    parser = _Parser(prog="pstudio", description="Periodic Studio: analysis and design of periodic linear systems.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sub.required = True
+
+    def command(name, func, **kwargs):  # every sub-command also accepts --debug and --help
+        p = sub.add_parser(name, **kwargs)
+        p.add_argument("--debug", action="store_true", help="show tracebacks")
+        p.set_defaults(func=func)
+        return p
+
+    def plant_params(p, what="plant parameter (repeatable)"):
+        p.add_argument("--param", action="append", metavar="NAME=VALUE", help=what)
+
+    def as_json(p):
+        p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    p = command("analyze", _cmd_analyze, help="Floquet multipliers/exponents, stability and H2 norm of a plant")
+    p.add_argument("plant", metavar="PLANT", help=plant_help)
+    plant_params(p)
+    p.add_argument("--rtol", type=float, metavar="R",
+                   help="continuous time: relative accuracy of the transition matrices (default 1e-12)")
+    p.add_argument("--intervals", type=int, metavar="K",
+                   help="continuous time: number of sub-intervals of the period (default from the stiffness)")
+    p.add_argument("--breakpoints", metavar="t1,t2,...",
+                   help="continuous time: times in [0, T) where the plant's matrices jump or kink")
+    p.add_argument("--hinf", action="store_true",
+                   help="also the H-infinity (worst-case l2/L2) gain with a proved bracket [lower, upper]")
+    as_json(p)
+
+    p = command(
+        "design", _cmd_design, help="design a periodic controller and certify it",
+        epilog=_method_help(), formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("plant", metavar="PLANT", help=plant_help + "; a generalized plant")
+    p.add_argument("--method", required=True, choices=list(METHODS), metavar="METHOD",
+                   help=f"design method: {', '.join(METHODS)} (see below)")
+    plant_params(p, "plant parameter (a range LO:HI for robust-lmi and pof-lmi) or design option (repeatable)")
+    p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
+    p.add_argument("--box-points", type=int, metavar="P",
+                   help="robust-lmi: check the gain on a P-point grid per box axis (default 4; 0 = corners only)")
+    as_json(p)
+
+    p = command(
+        "sweep", _cmd_sweep, help="Floquet multipliers over a grid of plant parameters (closed or open loop)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="example, the Ince-Strutt stability chart of the Mathieu equation:\n"
+        "  pstudio sweep mathieu --param damping=0 --grid q=0:1:41 --grid a=-0.5:3:71 --open-loop --out DIR",
+    )
+    p.add_argument("plant", metavar="PLANT", help="built-in name or module:function")
+    p.add_argument("--grid", action="append", required=True, metavar="NAME=LO:HI:COUNT",
+                   help="parameter axis (repeatable; NAME=log:LO:HI:COUNT for geometric spacing)")
+    plant_params(p, "fixed plant parameter (repeatable)")
+    loop = p.add_mutually_exclusive_group()
+    loop.add_argument("--open-loop", action="store_true",
+                      help="the plant's own multipliers, no controller (e.g. the Ince-Strutt chart of mathieu)")
+    loop.add_argument("--design", metavar="FILE",
+                      help="controller from pstudio design --save (default: H2 design at the nominal plant)")
+    p.add_argument("--out", default="out/sweep", metavar="DIR", help="output folder (default: out/sweep)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: CPUs; 1 = in process)")
+    p.add_argument("--dask", metavar="ADDRESS|local", help="run the chunks on a Dask cluster")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep in --out")
+    p.add_argument("--h2", action="store_true", help="also the H2 norm at every point (slow)")
+    p.add_argument("--chunk-size", type=int, default=16, metavar="N", help="points per chunk (default 16)")
+    p.add_argument("--rtol", type=float, default=1e-10, metavar="R", help="relative accuracy of gamma (default 1e-10)")
+    p.add_argument("--atol", type=float, default=0.0, metavar="A",
+                   help="absolute accuracy of gamma, alpha/beta path (default 0; e.g. 1e-14 is faster deep in the stable region)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    as_json(p)
+
+    p = command("bound", _cmd_bound, help="trajectory bound of Lemma 7 for the closed loop (Camino & Santos 2018)")
+    p.add_argument("plant", metavar="PLANT", help="built-in name or module:function (continuous time)")
+    plant_params(p)
+    p.add_argument("--design", metavar="FILE", help="controller from pstudio design --save (default: H2 design)")
+    p.add_argument("--periods", type=int, default=10, metavar="P", help="horizon in periods (default 10)")
+    p.add_argument("--samples", type=int, default=100, metavar="S", help="random initial conditions (default 100)")
+    p.add_argument("--rho0", type=float, default=1.0, metavar="R", help="radius of the initial-condition ball (default 1)")
+    p.add_argument("--steps-per-period", type=int, default=200, metavar="N", help="time grid (default 200)")
+    p.add_argument("--random-state", type=int, default=0, metavar="N",
+                   help="which reproducible random draw of initial conditions and noise (default 0)")
+    p.add_argument("--seed", type=int, dest="random_state", default=argparse.SUPPRESS, help=argparse.SUPPRESS)  # former name
+    p.add_argument("--noise", action="store_true", help="also the white-noise responses (Figs 2-3)")
+    p.add_argument("--noise-periods", type=int, default=50, metavar="P", help="noise record length (default 50)")
+    p.add_argument("--noise-intensity", type=float, default=100.0, metavar="W", help="W = value * I (default 100)")
+    p.add_argument("--out", default="out/bound", metavar="DIR", help="output folder (default: out/bound)")
+    as_json(p)
+
+    p = command("identify", _cmd_identify, help="periodic subspace identification from u/y records (.npz)")
     p.add_argument("data", metavar="DATA.npz", help="records: u, y (samples, channels) or u0, y0, u1, y1, ...")
     p.add_argument("--period", type=int, required=True, metavar="N", help="samples per period in the data")
     p.add_argument("--order", type=int, metavar="n", help="model order (default: from the singular-value gap)")
     p.add_argument("--decimate", type=int, metavar="q", help="keep every q-th sample (anti-alias filtered)")
     p.add_argument("--out", default=".", metavar="DIR", help="where the model and the plot are written")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    p.set_defaults(func=_cmd_identify)
+    as_json(p)
 
-    p = sub.add_parser("demo", help="run the studio's main job and write a report (Markdown + PNG)")
+    p = command("bo105", _cmd_bo105, help="the Bo105 individual-blade-control workflow (Brillante et al. 2016)")
+    p.add_argument("--quick", action="store_true", help="short records (a quick run; the numbers are indicative only)")
+    p.add_argument("--out", default="bo105", metavar="DIR", help="report section, figures and results.json (default: bo105)")
+    as_json(p)
+
+    p = command("demo", _cmd_demo, help="run the studio's main job and write a report (Markdown + PNG)")
     p.add_argument("--out", default="report", metavar="DIR", help="report folder (default: report)")
-    p.set_defaults(func=_cmd_demo)
-
-    from studio.commands import robustness as robustness_commands
-
-    robustness_commands.register(sub, _emit)
     return parser
+
+
+def _error_line(exc: InvalidArgumentError, command: str | None) -> str:
+    flag = FLAGS.get(command or "", {}).get(exc.argument, exc.argument)
+    return f"error: {flag}: {exc.message}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -243,8 +307,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     parser = _build_parser()
+    command = None
     try:
         args = parser.parse_args(argv)
+        command = args.command
         return int(args.func(args) or 0)
     except _UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -252,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
     except InvalidArgumentError as exc:
         if debug:
             traceback.print_exc()
-        print(f"error: {exc}", file=sys.stderr)
+        print(_error_line(exc, command), file=sys.stderr)
         return 2
     except NumericalError as exc:
         if debug:

@@ -8,11 +8,15 @@
   missing ``C2`` means state feedback);
 * ``package.module:function`` returning a periodic system; ``--param name=value`` are
   passed to it (and to built-in plants) as keyword arguments.
+
+Names and ``module:function`` references are resolved by :func:`plants.loader.resolve`
+(the one resolver, shared with the sweeps); this module adds the command-line side:
+``--param`` parsing, plant files, and checks of the parameters against the function's
+signature.
 """
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import json
 import re
@@ -22,7 +26,7 @@ import numpy as np
 
 from periodic import ContinuousPeriodicSystem, DiscretePeriodicSystem, InvalidArgumentError
 
-__all__ = ["parse_params", "parse_value", "load_plant", "load_plant_file", "plant_from_arrays"]
+__all__ = ["parse_params", "parse_value", "load_plant", "load_plant_file", "plant_from_arrays", "plant_reference"]
 
 _GENERALIZED_KEYS = ("B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")
 
@@ -184,27 +188,35 @@ def _call(func, params: dict, label: str):
     return system
 
 
+def plant_reference(spec: str) -> str:
+    """The ``module:function`` text of a ``PLANT`` that has parameters (built-in name or
+    ``module:function``), e.g. for a sweep, whose workers resolve it again
+    (:func:`plants.loader.resolve`).
+
+    Raises
+    ------
+    InvalidArgumentError
+        A plant file (it has no parameters) or an unknown name.
+    """
+    from plants.loader import canonical_reference
+
+    if Path(spec).suffix.lower() in (".npz", ".json"):
+        raise InvalidArgumentError("PLANT", f"{spec}: a plant file has no parameters to sweep; use a module:function plant")
+    return canonical_reference(spec)
+
+
 def load_plant(spec: str, params: dict | None = None):
-    """Resolve a ``PLANT`` argument (see the module docstring)."""
+    """Resolve a ``PLANT`` argument (see the module docstring) and build the plant."""
     from plants import BUILTIN
+    from plants.loader import resolve
 
     params = dict(params or {})
-    if spec in BUILTIN:
-        return _call(BUILTIN[spec], params, spec)
     path = Path(spec)
-    if path.suffix.lower() in (".npz", ".json"):
+    if spec not in BUILTIN and path.suffix.lower() in (".npz", ".json"):
         if params:
             raise InvalidArgumentError("--param", "plant files take no parameters")
         return load_plant_file(path)
-    if ":" in spec:
-        module_name, _, func_name = spec.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise InvalidArgumentError("PLANT", f"cannot import module {module_name!r} ({exc})") from None
-        func = getattr(module, func_name, None)
-        if not callable(func):
-            raise InvalidArgumentError("PLANT", f"{module_name!r} has no callable {func_name!r}")
-        return _call(func, params, spec)
-    names = ", ".join(sorted(BUILTIN))
-    raise InvalidArgumentError("PLANT", f"unknown plant {spec!r} (built-in: {names}; or a .npz/.json file, or module:function)")
+    if spec not in BUILTIN and ":" not in spec:
+        names = ", ".join(sorted(BUILTIN))
+        raise InvalidArgumentError("PLANT", f"unknown plant {spec!r} (built-in: {names}; or a .npz/.json file, or module:function)")
+    return _call(resolve(spec), params, spec)

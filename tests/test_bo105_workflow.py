@@ -170,3 +170,65 @@ def test_notebook_executes(tmp_path, monkeypatch):
     NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
     errors = [o for c in nb.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+
+
+def test_run_writes_results_json_with_the_design_keys(quick_run, tmp_path, monkeypatch):
+    """``run(quick=True, out)`` (what ``pstudio bo105`` calls): results.json equals the returned dict,
+    follows DESIGN.md's ``bo105`` keys, and its numbers are those of the typed result.
+
+    The quick workflow itself is the module's ``quick_run`` (computed once for the whole module, ~90 s);
+    ``run`` is checked on it so that this test costs only the figures and the files."""
+    import json
+
+    configs = []
+
+    def computed(config, log):
+        configs.append(config)
+        return quick_run
+
+    monkeypatch.setattr(wf, "run_workflow", computed)
+    got = wf.run(True, tmp_path / "bo105", log=io.StringIO())
+    assert configs == [wf.WorkflowConfig.quick_mode()]
+    out = tmp_path / "bo105"
+    on_disk = json.loads((out / "results.json").read_text())
+    assert on_disk == got  # every number round-trips exactly
+    assert json.loads(json.dumps(got, allow_nan=False)) == got
+    assert (out / "bo105.md").read_text().startswith("## 3. Bo105")
+    for key, name in got["files"].items():
+        assert (out / name).is_file(), key
+
+    # DESIGN.md: identification = {order, heldout_error}; per model baseline and controllers
+    ident = quick_run.identification.result
+    assert got["identification"]["order"] == ident.order
+    assert got["identification"]["heldout_error"] == ident.validation.error
+    loads = {"F_Z", "M_X", "M_Y"}
+    for aero in ("design", "validation"):
+        model = got[aero]
+        base = quick_run.baselines[aero].hub_harmonics[0]
+        assert model["baseline"] == dict(zip(("F_Z", "M_X", "M_Y"), base.tolist()))
+        assert set(model["controllers"]) == {"h2", "pof", "lmi"}
+        for key, c in model["controllers"].items():
+            assert {"amplitude", "reduction_percent", "peak_voltage", "spectral_radius", "growth_per_rev"} <= set(c)
+            d = next(d for d in quick_run.designs if d.key == key)
+            run = d.runs[aero]
+            assert run.stable and c["stable"]
+            assert set(c["amplitude"]) == set(c["reduction_percent"]) == loads
+            assert [c["amplitude"][k] for k in ("F_Z", "M_X", "M_Y")] == run.harmonics[0].tolist()
+            assert [c["reduction_percent"][k] for k in ("F_Z", "M_X", "M_Y")] == run.reduction_percent.tolist()
+            assert c["peak_voltage"] == run.peak_voltage
+            # not computed by the workflow: null, and said so
+            assert c["spectral_radius"] is None and c["growth_per_rev"] is None
+    notes = " ".join(got["notes"])
+    assert "spectral_radius is null" in notes and "growth_per_rev is null" in notes
+
+
+def test_run_checks_its_arguments(tmp_path):
+    from periodic.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match="quick"):
+        wf.run("sometimes", tmp_path)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(InvalidArgumentError, match="out"):
+        wf.run(True, tmp_path / "file")
+    with pytest.raises(InvalidArgumentError, match="out"):
+        wf.run(True, 3)

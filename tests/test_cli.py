@@ -305,7 +305,7 @@ def test_boolean_for_a_numeric_plant_parameter_is_rejected(capsys):
     ],
 )
 def test_cheap_robustness_options_are_checked_before_the_nominal_design(capsys, monkeypatch, argv, name):
-    import studio.commands.robustness as rc
+    import studio.commands._fixed_gain as rc
 
     def no_design(*_a, **_k):
         raise AssertionError("the nominal design ran before the option check")

@@ -130,3 +130,67 @@ def test_run_lmi_design_dispatch_and_options():
         run_lmi_design(plant, "pof-lmi", {})
     with pytest.raises(InvalidArgumentError, match="vertices"):
         run_lmi_design(plant, "robust-lmi", {})
+
+
+# -- form="auto": the formulation chosen from the problem's sizes --------------------------
+
+
+def benchmark_plant(N, n, m=1, seed=0):
+    """The seeded plant of benchmarks/lmi.py (A_k = 1.05 G_k / sqrt(n))."""
+    rng = np.random.default_rng(seed)
+    A = 1.05 * rng.standard_normal((N, n, n)) / np.sqrt(n)
+    B = np.concatenate([rng.standard_normal((N, n, m)), rng.standard_normal((N, n, m))], axis=2)
+    C = np.concatenate([rng.standard_normal((N, n, n)) / np.sqrt(n), np.zeros((N, m, n))], axis=1)
+    D = np.zeros((N, n + m, 2 * m))
+    D[:, n:, m:] = np.eye(m)
+    return DiscretePeriodicSystem(A, B, C, D, ncon=m)
+
+
+def test_auto_picks_a_segmented_form_for_long_periods_and_large_plants():
+    """(N, n, m) = (28, 44, 1): the cyclic form ran for over 900 s, the whole period lifted
+    forms products of 28 steps; the choice is a few lifted segments.  N = 100, n = 4: the
+    lifted form would need ~37 GiB of KKT blocks.  Nothing is solved here."""
+    from lmi.design.selection import choose_state_feedback_formulation
+
+    choice = choose_state_feedback_formulation(benchmark_plant(28, 44), available_bytes=16 * 2**30)
+    assert 1 < choice.segments < 28 and "segments" in choice.label
+    by_s = {c.segments: c for c in choice.candidates}
+    assert by_s[28].flops > 3 * by_s[choice.segments].flops  # the cyclic form costs several times more
+    assert not by_s[1].accurate and by_s[1].error > choice.target  # the 28-step products lose digits
+    assert "cyclic" in choice.reason and "refused" in choice.reason
+    long_period = benchmark_plant(100, 4)
+    choice = choose_state_feedback_formulation(long_period, available_bytes=16 * 2**30)
+    by_s = {c.segments: c for c in choice.candidates}
+    assert 1 < choice.segments < 100 and not by_s[1].fits and by_s[choice.segments].fits
+
+
+def test_auto_design_equals_the_riccati_optimum_and_reports_its_choice():
+    plant = generalized(np.random.default_rng(21), 12, 4, 1, 1)
+    ref = h2_state_feedback(plant).h2_closed_loop  # periodic Riccati equation: independent
+    r = lmi_state_feedback(plant)
+    assert r.h2_closed_loop == pytest.approx(ref, rel=1e-6) and r.objective == pytest.approx(ref, rel=1e-5)
+    choice = r.formulation_choice
+    assert choice is not None and r.solver["formulation"] == r.formulation == choice.description
+    assert "(auto:" in r.solver["formulation"] and len(r.details["segment_boundaries"]) == choice.segments + 1
+    explicit = lmi_state_feedback(plant, form="riccati")  # an explicit choice stays the cyclic form
+    assert explicit.formulation_choice is None and "cyclic" in explicit.solver["formulation"]
+    assert len(explicit.details["segment_boundaries"]) == 13
+    d = json.loads(json.dumps(run_lmi_design(plant, "lmi", {}).to_dict()))
+    assert "(auto:" in d["solver"]["formulation"] and d["details"]["formulation_choice"]["segments"] == choice.segments
+    d = run_lmi_design(plant, "lmi", {"form": "riccati"}).to_dict()
+    assert "auto" not in d["solver"]["formulation"]
+
+
+def test_memory_levers_name_library_arguments_and_the_cli_words_them_as_options(monkeypatch):
+    import lmi.backends.solvers as solvers
+    from lmi.errors import ProblemTooLargeError
+
+    plant = generalized(np.random.default_rng(1), 4, 3, 1, 1)
+    monkeypatch.setattr(solvers, "_available_memory", lambda: 1e6)
+    with pytest.raises(ProblemTooLargeError) as e:
+        lmi_state_feedback(plant, segments=2)
+    assert "segments=S" in str(e.value) and "step_order=r" in str(e.value) and "--param" not in str(e.value)
+    assert set(e.value.levers) == {"segments", "step_order"}
+    with pytest.raises(ProblemTooLargeError) as e:
+        run_lmi_design(plant, "lmi-lifted", {"segments": "2"})
+    assert "--param segments=S" in str(e.value) and "--param step_order=r" in str(e.value)

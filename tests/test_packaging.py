@@ -6,6 +6,8 @@ import re
 import tomllib
 from pathlib import Path
 
+from packaging.version import Version
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -30,9 +32,8 @@ def _pins() -> dict[str, str]:
     return pins
 
 
-def _release(version: str) -> tuple[int, ...]:
-    parts = [int(p) for p in version.split(".")]
-    return tuple(parts + [0] * (3 - len(parts)))
+def _release(version: str) -> Version:
+    return Version(version)
 
 
 def test_every_lower_bound_is_pinned_at_that_version():

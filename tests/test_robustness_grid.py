@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from periodic import InvalidArgumentError
-from robustness.grid import GridAxis, TensorGrid, parse_axis
+from robustness.grid import GridAxis, TensorGrid
+from studio.commands.sweep import parse_axis  # the --grid option: errors name the flag
 from robustness.montecarlo import SampleSet, parse_distribution
 
 

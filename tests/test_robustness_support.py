@@ -41,7 +41,7 @@ def nominal_gain():
 def pstudio(argv: list[str]) -> int:
     """``studio.cli.main`` with the robustness commands registered."""
     import studio.cli as cli
-    from studio.commands import robustness as robustness_commands
+    from studio.commands import sweep as robustness_commands  # the branch below is dead: sweep and bound are in the parser
 
     original = cli._build_parser
 

@@ -140,3 +140,49 @@ def test_mechanical_mass_singular_at_some_time_is_rejected():
     with pytest.raises(InvalidArgumentError) as info:
         MechanicalSystem(M, np.eye(1), np.eye(1), period=2 * np.pi)
     assert info.value.argument == "M" and "singular" in str(info.value)
+
+
+# -- breakpoints (switching times) ---------------------------------------------------------------
+
+
+def _square_wave(T=2.0, s=0.5):
+    def A(t):
+        t = np.asarray(t, dtype=float)
+        return np.where(np.mod(t, T) < s, -1.0, -2.0)[..., None, None] * np.ones((1, 1))
+
+    return A
+
+
+def test_breakpoints_are_validated_and_reduced():
+    A = _square_wave()
+    s = ContinuousPeriodicSystem(A, period=2.0, breakpoints=[1.5, 0.5, 0.5, 2.0])
+    assert s.breakpoints == (0.0, 0.5, 1.5)  # sorted, unique, T reduced to 0
+    assert ContinuousPeriodicSystem(A, period=2.0).breakpoints == ()
+    assert "breakpoints=3" in repr(s)
+    for bad, match in (([np.nan], "NaN"), ([2.5], "inside the period"), ([-0.1], "inside the period"), ("x", "numeric")):
+        with pytest.raises(InvalidArgumentError, match=match) as info:
+            ContinuousPeriodicSystem(A, period=2.0, breakpoints=bad)
+        assert info.value.argument == "breakpoints"
+
+
+def test_with_breakpoints_returns_a_copy_with_the_union():
+    s = ContinuousPeriodicSystem(_square_wave(), np.ones((1, 2)), np.ones((2, 1)), period=2.0, ncon=1, breakpoints=[0.5])
+    t = s.with_breakpoints([1.25, 0.5])
+    assert t.breakpoints == (0.5, 1.25) and s.breakpoints == (0.5,)
+    assert t.ncon == 1 and t.n_inputs == 2 and t.n_outputs == 2 and t.A is s.A  # same data, not re-wrapped
+    with pytest.raises(InvalidArgumentError) as info:
+        s.with_breakpoints([3.0])
+    assert info.value.argument == "times"
+
+
+def test_every_derived_continuous_system_keeps_the_breakpoints():
+    from periodic.transforms.closed_loop import state_feedback_loop
+
+    s = ContinuousPeriodicSystem(_square_wave(), np.ones((1, 2)), np.ones((2, 1)), np.array([[0.0, 0.0], [0.0, 1.0]]),
+                                 period=2.0, ncon=1, breakpoints=[0.0, 0.5])
+    assert s.performance_channel().breakpoints == (0.0, 0.5)
+    assert state_feedback_loop(s, lambda t: -np.ones(np.shape(t) + (1, 1))).breakpoints == (0.0, 0.5)
+    mech = MechanicalSystem(np.eye(1), np.eye(1), lambda t: np.where(np.mod(t, 2.0) < 0.5, 1.0, 3.0) * np.eye(1),
+                            period=2.0, Qu=np.eye(1), breakpoints=[0.5])
+    assert mech.to_state_space().breakpoints == (0.5,)
+    assert mech.to_state_space(alpha=2.0, beta=0.5).breakpoints == (0.5,)

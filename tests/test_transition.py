@@ -61,3 +61,57 @@ def test_batched_expm_matches_scipy(rng):
     for k in range(50):
         ref = sla.expm(X[k])
         np.testing.assert_allclose(E[k], ref, rtol=1e-12 * max(1.0, np.linalg.cond(ref)), atol=1e-14 * np.abs(ref).max())
+
+
+def _switching(t, s=0.8, T=2.0):
+    t = np.asarray(t, dtype=float)
+    out = np.zeros(t.shape + (2, 2))
+    out[..., 0, 1] = 1.0
+    out[..., 1, 0] = np.where(np.mod(t, T) < s, -1.0, -4.0)
+    return out
+
+
+def _switching_closed_form(t0, t1, s=0.8, T=2.0):
+    """Product of exact exponentials over the constant pieces of [t0, t1]."""
+    A1, A2 = _switching(0.0, s, T), _switching(s + 0.1, s, T)
+    cuts = [t0]
+    k = np.floor(t0 / T)
+    while True:
+        for c in (k * T + s, (k + 1) * T):
+            if t0 < c < t1:
+                cuts.append(c)
+        if (k + 1) * T >= t1:
+            break
+        k += 1
+    cuts.append(t1)
+    P = np.eye(2)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        P = sla.expm((A1 if np.mod(0.5 * (a + b), T) < s else A2) * (b - a)) @ P
+    return P
+
+
+def test_declared_breakpoints_repeat_with_the_period():
+    """A grid over two periods with the switching times declared once (with the period)."""
+    grid = np.linspace(0.3, 4.3, 6)  # intervals of length 0.8; switches at 0.8, 2, 2.8, 4
+    tf = transition_factors(_switching, grid, breakpoints=[0.8, 0.0], period=2.0, find_jumps=False)
+    assert tf.factors.shape == (5, 2, 2)
+    assert set(np.round([0.8, 2.0, 2.8, 4.0], 12)) <= set(np.round(tf.refined_grid, 12))
+    for i in range(5):
+        np.testing.assert_allclose(tf.factors[i], _switching_closed_form(grid[i], grid[i + 1]), rtol=0, atol=1e-13)
+    assert tf.steps == 4  # constant pieces: exact at the first comparison
+
+
+def test_error_estimates_are_reported_per_interval():
+    grid = np.linspace(0.0, np.pi, 5)
+    tf = transition_factors(_mathieu, grid, rtol=1e-12)
+    assert tf.interval_errors.shape == (4,) and np.max(tf.interval_errors) == tf.error_estimate
+    assert tf.pieces == 4
+
+
+def test_rounding_floor_is_reported_with_its_window():
+    import pytest
+
+    from periodic.errors import ConvergenceError
+
+    with pytest.raises(ConvergenceError, match=r"stagnate .*window \[t_a, t_b\] = \[\d"):
+        transition_factors(_mathieu, np.linspace(0.0, np.pi, 9), rtol=1e-17)

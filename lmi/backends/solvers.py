@@ -53,7 +53,18 @@ from periodic.errors import InvalidArgumentError
 from lmi.errors import InaccurateSolveError, InfeasibleLMIError, ProblemTooLargeError
 from lmi.problem import SDP, Variable
 
-__all__ = ["SOLVERS", "OBJECTIVE_RTOL", "SDPSolution", "solve_sdp", "check_solver", "estimated_memory", "check_memory"]
+__all__ = [
+    "SOLVERS",
+    "OBJECTIVE_RTOL",
+    "SDPSolution",
+    "solve_sdp",
+    "check_solver",
+    "estimated_memory",
+    "estimated_memory_of_blocks",
+    "available_memory",
+    "check_memory",
+    "MEMORY_LEVERS",
+]
 
 SOLVERS = ("clarabel", "clarabel-cvxpy", "cvxopt", "scs")
 
@@ -156,10 +167,29 @@ BYTES_PER_KKT_ENTRY = 64.0
 _BASE_BYTES = 3e8
 
 
+#: The library arguments that make the PSD blocks smaller, and what they do (named in
+#: :class:`~lmi.errors.ProblemTooLargeError`; ``studio`` translates them into flags).
+MEMORY_LEVERS = {
+    "segments": "state feedback (lmi_state_feedback): more lifted segments, segments=S",
+    "step_order": "static output feedback (multimodel_static_output_feedback): steps on truncations, step_order=r",
+}
+
+
+def estimated_memory_of_blocks(sizes) -> float:
+    """Estimated peak memory (bytes) of an interior-point solve with PSD blocks of these sizes."""
+    d = np.asarray(list(sizes), dtype=float)
+    t = d * (d + 1) / 2
+    return _BASE_BYTES + BYTES_PER_KKT_ENTRY * float(np.sum(t * t))
+
+
 def estimated_memory(sdp: SDP) -> float:
     """Estimated peak memory (bytes) of an interior-point solve of ``sdp`` (module docstring)."""
-    t = np.array([l.size * (l.size + 1) // 2 for l in sdp.lmis], dtype=float)
-    return _BASE_BYTES + BYTES_PER_KKT_ENTRY * float(np.sum(t * t))
+    return estimated_memory_of_blocks(l.size for l in sdp.lmis)
+
+
+def available_memory() -> float:
+    """Bytes of memory available to a new solve (``MemAvailable``; inf when unknown)."""
+    return _available_memory()
 
 
 def _available_memory() -> float:
@@ -186,11 +216,10 @@ def check_memory(sdp: SDP, solver: str) -> None:
     sizes = sorted((l.size for l in sdp.lmis), reverse=True)
     raise ProblemTooLargeError(
         f"{sdp.name}: an interior-point solve ({solver}) needs about {estimate / 2**30:.1f} GiB, "
-        f"{available / 2**30:.1f} GiB are available ({len(sizes)} PSD blocks, largest {sizes[:5]}); "
-        "use smaller blocks (lmi-lifted: more segments, --param segments=S; pof-lmi: steps on "
-        "truncations, --param step_order=r) or a smaller plant",
+        f"{available / 2**30:.1f} GiB are available ({len(sizes)} PSD blocks, largest {sizes[:5]})",
         estimate_bytes=estimate,
         available_bytes=available,
+        levers=MEMORY_LEVERS,
     )
 
 
@@ -252,6 +281,12 @@ def _solve_cvxpy(sdp: SDP, solver: str, settings: dict) -> SDPSolution:
         raise InaccurateSolveError(f"{sdp.name}: {solver} failed ({exc})", status="solver_error") from None
     except TypeError as exc:
         raise InvalidArgumentError("settings", str(exc)) from None
+    except (ArithmeticError, ValueError) as exc:
+        # e.g. CVXOPT's ZeroDivisionError inside its line search on a degenerate problem:
+        # a failed solve, reported as such, not a crash of the caller.
+        raise InaccurateSolveError(
+            f"{sdp.name}: {solver} failed ({type(exc).__name__}: {exc})", status="solver_error"
+        ) from None
     total = time.perf_counter() - t0
     status = _outcome(_CVXPY_STATUS.get(problem.status), str(problem.status), solver, sdp)
     stats = problem.solver_stats

@@ -1,9 +1,14 @@
-r"""H2 state-feedback design by LMIs: solve, recover the gain, certify.
+r"""H2 state-feedback design by LMIs: choose the formulation, solve, recover the gain, certify.
 
-Two formulations of :mod:`lmi.formulations.state_feedback`:
+Formulations of :mod:`lmi.formulations.state_feedback`:
 
-* ``form="riccati"`` (default): the periodic Riccati inequality on ``segments`` segments
-  (N = cyclic, 1 = lifted).  The optimal :math:`P_{k_s}` is the stabilizing Riccati
+* ``form="auto"`` (default): the Riccati-inequality LMI on the partition of the period that
+  :func:`lmi.design.selection.choose_state_feedback_formulation` picks from the problem
+  sizes and the conditioning of the segment products -- the fastest form whose accuracy
+  meets the solver's (e.g. 3 lifted segments at (N, n, m) = (28, 44, 1): 106 s, where 4
+  segments took 137 s and the cyclic form over 900 s, ``benchmarks/lmi.py``).  The choice and why are in ``solver["formulation"]``.
+* ``form="riccati"``: the periodic Riccati inequality on ``segments`` segments
+  (default N = cyclic, 1 = lifted).  The optimal :math:`P_{k_s}` is the stabilizing Riccati
   solution at the segment boundaries; inside a segment the LMI's implied
   :math:`P_k = \mathcal R_k(P_{k+1})` (the maximal ones) follow by the backward recursion,
   and the gain is the null direction of the optimal LMI,
@@ -30,11 +35,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from periodic.transforms.closed_loop import state_feedback_loop
-from periodic.design.certificate import DesignResult, certify
-from periodic.errors import InvalidArgumentError
 from periodic.analysis.h2 import h2_norm
+from periodic.design.certificate import certify
+from periodic.errors import InvalidArgumentError
+from periodic.transforms.closed_loop import state_feedback_loop
 
+from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
+from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
+from lmi.design.scaling import balancing_scaling, scale_states
+from lmi.design.selection import FormulationChoice, choose_state_feedback_formulation
 from lmi.errors import InfeasibleLMIError
 from lmi.formulations.state_feedback import (
     StateFeedbackDualLMI,
@@ -43,15 +52,11 @@ from lmi.formulations.state_feedback import (
     state_feedback_dual_lmi,
     state_feedback_riccati_lmi,
 )
-from lmi.design.scaling import balancing_scaling, scale_states
-from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
 
-__all__ = ["CERTIFICATE_RTOL", "gains_from_dual_lmi", "gains_from_riccati_lmi", "lmi_state_feedback"]
+__all__ = ["FORMS", "gains_from_dual_lmi", "gains_from_riccati_lmi", "lmi_state_feedback"]
 
-#: Largest accepted |certified - LMI bound| / certified (H2 norms) per solver.
-CERTIFICATE_RTOL = {"clarabel": 1e-4, "clarabel-cvxpy": 1e-4, "cvxopt": 1e-4, "scs": 1e-2}
-
-_FORMS = ("riccati", "dual")
+#: The values of ``form``.
+FORMS = ("auto", "riccati", "dual")
 
 
 def gains_from_dual_lmi(lmi: StateFeedbackDualLMI, sol: SDPSolution) -> np.ndarray:
@@ -84,13 +89,13 @@ def gains_from_riccati_lmi(plant, lmi: StateFeedbackRiccatiLMI, sol: SDPSolution
 def lmi_state_feedback(
     plant,
     *,
-    form: str = "riccati",
+    form: str = "auto",
     segments: int | None = None,
     solver: str = "clarabel",
     settings: dict | None = None,
     balance: bool = True,
     method: str = "lmi",
-) -> DesignResult:
+) -> LMIDesignResult:
     r"""Periodic H2-optimal state feedback ``u = K x`` from an LMI, certified.
 
     Parameters
@@ -98,8 +103,9 @@ def lmi_state_feedback(
     plant : DiscretePeriodicSystem
         Generalized plant (``ncon`` controls; measurements are ignored), :math:`D_{12}`
         of full column rank.
-    form : {"riccati", "dual"}
-        Formulation (module docstring).
+    form : {"auto", "riccati", "dual"}
+        Formulation (module docstring).  ``"auto"`` with ``segments`` given is
+        ``"riccati"`` on those segments.
     segments : int, optional
         For ``form="riccati"``: number of lifted segments, 1..N (default N, cyclic).
     solver : str
@@ -114,9 +120,12 @@ def lmi_state_feedback(
 
     Returns
     -------
-    DesignResult
+    LMIDesignResult
         ``controller["K"]`` (N, m, n); ``objective`` = the LMI's H2 value (upper bound for
-        ``"dual"``, lower bound for ``"riccati"``); ``certificate`` from the closed loop.
+        ``"dual"``, lower bound for ``"riccati"``); ``certificate`` from the closed loop;
+        ``formulation`` (= ``solver["formulation"]``) what was solved -- for ``"auto"``
+        the choice and why, with ``formulation_choice`` the
+        :class:`~lmi.design.selection.FormulationChoice` itself.
 
     Raises
     ------
@@ -126,23 +135,39 @@ def lmi_state_feedback(
         The LMI (or its dual) is infeasible: the plant is not stabilizable.
     NotStabilizingError, SelfCheckError
         The certificate rejects the recovered gain.
+    ProblemTooLargeError
+        The solve would not fit in memory (``levers`` names ``segments``).
     """
     check_solver(solver)
-    if form not in _FORMS:
-        raise InvalidArgumentError("form", f"must be one of {_FORMS}, got {form!r}")
+    if form not in FORMS:
+        raise InvalidArgumentError("form", f"must be one of {FORMS}, got {form!r}")
     if form == "dual" and segments is not None:
         raise InvalidArgumentError("segments", "applies to form='riccati' only")
     check_synthesis_plant(plant)
     d = balancing_scaling(plant) if balance else np.ones(plant.n_states)
     scaled = scale_states(plant, d)
-    lmi = state_feedback_dual_lmi(scaled) if form == "dual" else state_feedback_riccati_lmi(scaled, segments=segments)
+    choice = None
+    if form == "auto" and segments is None:
+        choice = choose_state_feedback_formulation(scaled, solver=solver)
+        segments = choice.segments
+    if form == "dual":
+        lmi = state_feedback_dual_lmi(scaled)
+    else:
+        lmi = state_feedback_riccati_lmi(scaled, segments=segments)
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
         raise exc.explained("no stabilizing periodic state feedback") from None
+    return _certified_result(plant, scaled, lmi, sol, d, solver=solver, method=method, choice=choice)
+
+
+def _certified_result(plant, scaled, lmi, sol: SDPSolution, d: np.ndarray, *, solver: str, method: str,
+                      choice: FormulationChoice | None) -> LMIDesignResult:
+    """Recover the gain (LMI posed on ``scaled`` = ``plant`` in the coordinates ``x = diag(d) x~``),
+    certify it on ``plant`` against the LMI value, and report."""
     bound = lmi.h2_bound(sol.values, sol.objective)
     Dinv = 1.0 / d
-    if form == "dual":
+    if isinstance(lmi, StateFeedbackDualLMI):
         K = gains_from_dual_lmi(lmi, sol) * Dinv[None, None, :]
         extra = {"X": np.stack([sol[X] for X in lmi.X]) * d[None, :, None] * d[None, None, :]}
         side = "upper"
@@ -153,18 +178,18 @@ def lmi_state_feedback(
         side = "lower"
     closed = state_feedback_loop(plant, K)
     cert = certify(closed, bound, rtol=CERTIFICATE_RTOL[solver])
+    formulation = lmi.sdp.name if choice is None else choice.description
     solver_report = sol.report()
-    solver_report["formulation"] = lmi.sdp.name
+    solver_report["formulation"] = formulation
     details = {
-        "formulation": lmi.sdp.name,
-        "reference": lmi.sdp.reference,
         "lmi_h2": bound,
         "lmi_bound": side,
         "certified_h2": cert.h2,
         "state_scaling": [float(x) for x in d],
     }
-    if form == "riccati":
+    if isinstance(lmi, StateFeedbackRiccatiLMI):
         details["segment_boundaries"] = list(lmi.boundaries)
-    return DesignResult(
-        method, {"K": K, **extra}, closed, float(h2_norm(plant.performance_channel())), bound, cert, solver_report, details
+    return LMIDesignResult(
+        method, {"K": K, **extra}, closed, float(h2_norm(plant.performance_channel())), bound, cert, solver_report,
+        details, formulation=formulation, reference=lmi.sdp.reference, formulation_choice=choice,
     )

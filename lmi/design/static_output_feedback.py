@@ -1,83 +1,79 @@
 r"""Static periodic (or constant) output feedback ``u = F y`` by convex--concave iterations.
 
 The H2 problem in F is non-convex (a BMI).  The method is the sequential convex (inner)
-approximation of Dinh, Gumussoy, Michiels & Diehl (IEEE TAC 57(6), 2012) / de Oliveira,
-Camino & Skelton (CDC 2000) applied to the cone-complementarity blocks of El Ghaoui,
-Oustry & Ait Rami (IEEE TAC 42(8), 1997).  With the loop gain :math:`\bar F` of the
-:math:`D_{22}`-free plant, :math:`A_{cl} = A + B_2\bar FC_2`,
-:math:`B_{cl} = B_1 + B_2\bar FD_{21}`, :math:`C_{cl} = C_1 + D_{12}\bar FC_2`,
-:math:`D_{cl} = D_{11} + D_{12}\bar FD_{21}` (all affine in :math:`\bar F`):
+approximation of Dinh et al. 2012 applied to the cone-complementarity blocks of
+Oustry & Ait Rami 1997.  Each convex step is built by
+:func:`lmi.formulations.static_output_feedback.multimodel_sof_lmi` (its module docstring
+has the LMIs): at the linearization point :math:`\bar P_k`, every feasible gain is
+stabilizing with :math:`J(\bar F) \le \sum_k\operatorname{tr}W_k`.  This module runs the
+iteration, in named steps:
 
-.. math::
-
-    \min\sum_k\operatorname{tr}W_k\ \text{ s.t. }
-    \begin{bmatrix}P_k & A_{cl,k}^T & C_{cl,k}^T\\ A_{cl,k} & Q_{k^+} & 0\\ C_{cl,k} & 0 & I
-    \end{bmatrix}\succeq 0,\
-    \begin{bmatrix}W_k & B_{cl,k}^T & D_{cl,k}^T\\ B_{cl,k} & Q_{k^+} & 0\\ D_{cl,k} & 0 & I
-    \end{bmatrix}\succeq 0,\
-    Q_k \preceq 2\bar P_k^{-1} - \bar P_k^{-1}P_k\bar P_k^{-1} .
-
-The last constraint is the linearization at :math:`\bar P_k` of the concave requirement
-:math:`Q_k \preceq P_k^{-1}`; since :math:`P^{-1}` is matrix convex its tangent is a global
-under-estimator, so every feasible point has :math:`Q_k^{-1} \succeq P_k`.  As posed, the
-inverse is never formed: with :math:`\tilde Q_k = \bar P_kQ_k\bar P_k` and the congruence
-:math:`\operatorname{diag}(I, \bar P_{k^+}, I)` the three LMIs read
-:math:`[[P_k, A_{cl,k}^T\bar P_{k^+}, C_{cl,k}^T], [\star, \tilde Q_{k^+}, 0], [\star, 0, I]]
-\succeq 0`, :math:`[[W_k, B_{cl,k}^T\bar P_{k^+}, D_{cl,k}^T], [\star, \tilde Q_{k^+}, 0],
-[\star, 0, I]] \succeq 0` and :math:`\tilde Q_k \preceq 2\bar P_k - P_k`.  The Schur
-complements give :math:`P_k \succeq A_{cl}^TP_{k^+}A_{cl} + C_{cl}^TC_{cl}` and
-:math:`W_k \succeq B_{cl}^TP_{k^+}B_{cl} + D_{cl}^TD_{cl}`: **every iterate is stabilizing
-with** :math:`J(\bar F) \le \sum_k\operatorname{tr}W_k`.  Re-linearizing at the exact
-closed-loop observability gramian :math:`\bar P_k` of the current gain makes the current
-gain feasible with :math:`\sum_k\operatorname{tr}W_k = J`, so the certified cost is
-non-increasing; the iteration converges to a stationary point of J.  It needs a
-stabilizing start: the Varga--Pieters gradient design
-(:func:`periodic.design.static_output_feedback.periodic_output_feedback`) or the projection of the
-optimal state feedback on the measurements in the closed-loop covariance metric,
-:math:`F_k = K_kX_kC_{2k}^T(C_{2k}X_kC_{2k}^T)^{-1}` (summed over k for a constant gain).
+* :func:`sof_start` -- a stabilizing start: the Varga--Pieters gradient design
+  (:func:`periodic.design.static_output_feedback.periodic_output_feedback`; Varga & Pieters
+  1998) or the projection of the optimal state feedback on the measurements in the
+  closed-loop covariance metric, :math:`F_k = K_kX_kC_{2k}^T(C_{2k}X_kC_{2k}^T)^{-1}`
+  (summed over k for a constant gain);
+* :func:`sof_step` -- one convex step: re-linearize at the exact closed-loop observability
+  gramian :math:`\bar P_k` of the current gain (which makes the current gain feasible with
+  :math:`\sum_k\operatorname{tr}W_k = J`), build, solve, read the new gain and bounds;
+* :func:`accept_step` -- accept a step only if the certified (worst-case) cost of the new
+  gain does not increase, so the certified cost is non-increasing and the iteration
+  converges to a stationary point of J;
+* :func:`certify_models` -- the final gain's certificate on every model (H2 from a periodic
+  Lyapunov equation) against its guaranteed cost.
 
 Several models, one gain (:func:`multimodel_static_output_feedback`): the same blocks are
-written per model, each with its own unknowns and its own linearization point (state
-dimensions may differ), the gain variables are shared, and the step minimizes
-:math:`\gamma \ge \sum_k\operatorname{tr}W^{(i)}_k` for every model i -- the worst-case
-guaranteed cost; the certified worst case is non-increasing by the same argument.
+written per model, each with its own linearization point (state dimensions may differ),
+the gain variables are shared, and the step minimizes the worst-case guaranteed cost; the
+certified worst case is non-increasing by the same argument.
 
 Size: a step has 3N PSD blocks per model, of sizes :math:`2n + p_z`, :math:`m_w + n + p_z`
 and n; Clarabel's KKT system carries a dense block of order :math:`t(2n + p_z)` per PSD cone,
 so the cost grows like :math:`N n^4` in memory (a 42-state plant at N = 2 takes 2.3 GB;
 two 42/44-state plants at N = 28 exhaust 22 GB; two 10-state plants at N = 28 take about
-15 s a step on two cores).
+15 s a step on two cores).  ``step_order`` poses the steps on loop-balanced truncations
+(:mod:`lmi.design.loop_truncation`).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from periodic.transforms.closed_loop import static_output_feedback_loop
-from periodic.design.certificate import DesignResult, certify
-from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
-from periodic.errors import InvalidArgumentError, NotStabilizingError, NumericalError, SelfCheckError
 from periodic.analysis.h2 import h2_norm
+from periodic.design.certificate import certify
 from periodic.design.h2_feedback import h2_state_feedback
 from periodic.design.static_output_feedback import periodic_output_feedback
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
+from periodic.errors import InvalidArgumentError, NotStabilizingError, NumericalError, SelfCheckError
 from periodic.systems import DiscretePeriodicSystem
+from periodic.transforms.closed_loop import static_output_feedback_loop
+from periodic.validation import instance, positive_integer, positive_number
 
-from lmi.problem import LMI, SDP, Linear, Variable, trace
+from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
 from lmi.design.loop_truncation import loop_balanced_truncation
+from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
 from lmi.design.scaling import balancing_scaling, scale_states
-from lmi.backends.solvers import check_solver, solve_sdp
-from lmi.design.state_feedback import CERTIFICATE_RTOL
+from lmi.formulations.static_output_feedback import check_sof_models, multimodel_sof_lmi
 
 __all__ = [
     "lmi_static_output_feedback",
-    "multimodel_sof_lmi",
     "multimodel_static_output_feedback",
+    "sof_start",
+    "sof_step",
+    "accept_step",
+    "certify_models",
+    "SOFStep",
 ]
 
 _STARTS = ("auto", "pof", "state-feedback")
+
+#: Relative regularization of the gramian that is the linearization point (C'C + eps I).
+_GRAMIAN_REGULARIZATION = 1e-9
 
 
 def _tr(M: np.ndarray) -> np.ndarray:
@@ -113,48 +109,6 @@ def _cost(p: DiscretePeriodicSystem, Fb: np.ndarray) -> float:
     return float(h2_norm(DiscretePeriodicSystem(A, B, C, D))) ** 2
 
 
-def _model_lmis(p: DiscretePeriodicSystem, Pbar: np.ndarray, F, tag: str = ""):
-    """The three LMI families of one model at its linearization points (module docstring).
-
-    ``F`` is the tuple of N gain variables (shared between models); ``tag`` distinguishes the
-    variable and LMI names of several models.  Returns ``(lmis, W)``.
-    """
-    N, n, mw, pz = p.period, p.n_states, p.n_disturbances, p.n_performance
-    A, B1, B2, C1, C2, D11, D12, D21 = p.A, p.B1, p.B2, p.C1, p.C2, p.D11, p.D12, p.D21
-    P = tuple(Variable.sym(f"P{tag}[{k}]", n) for k in range(N))
-    Q = tuple(Variable.sym(f"Q{tag}[{k}]", n) for k in range(N))
-    W = tuple(Variable.sym(f"W{tag}[{k}]", mw) for k in range(N))
-    lmis = []
-    for k in range(N):
-        kp = (k + 1) % N
-        Acl = A[k] + B2[k] @ F[k] @ C2[k]
-        Bcl = B1[k] + B2[k] @ F[k] @ D21[k]
-        Ccl = C1[k] + D12[k] @ F[k] @ C2[k]
-        Dcl = D11[k] + D12[k] @ F[k] @ D21[k]
-        Pn = Pbar[kp]
-        lmis.append(
-            LMI.from_blocks(
-                f"observability{tag}[{k}]", [[P[k], Acl.T @ Pn, Ccl.T], [None, Q[kp], 0], [None, None, np.eye(pz)]]
-            )
-        )
-        lmis.append(
-            LMI.from_blocks(f"cost{tag}[{k}]", [[W[k], Bcl.T @ Pn, Dcl.T], [None, Q[kp], 0], [None, None, np.eye(pz)]])
-        )
-        lmis.append(LMI.from_blocks(f"tangent{tag}[{k}]", [[2.0 * Pbar[k] - P[k] - Q[k]]]))
-    return lmis, W
-
-
-def _gain_variables(N: int, m: int, py: int, constant: bool):
-    if constant:
-        shared = Variable.full("F", m, py)
-        return tuple(shared for _ in range(N)), (shared,)
-    F = tuple(Variable.full(f"F[{k}]", m, py) for k in range(N))
-    return F, F
-
-
-_REFERENCE = "Dinh, Gumussoy, Michiels & Diehl, IEEE TAC 57(6), 2012; El Ghaoui, Oustry & Ait Rami, IEEE TAC 42(8), 1997"
-
-
 def _state_feedback_start(p: DiscretePeriodicSystem, constant: bool) -> np.ndarray:
     sf = h2_state_feedback(p)
     K = sf.controller["K"]
@@ -177,7 +131,7 @@ def lmi_static_output_feedback(
     solver: str = "clarabel",
     settings: dict | None = None,
     balance: bool = True,
-) -> DesignResult:
+) -> LMIDesignResult:
     r"""Static output feedback ``u = F y`` by convex--concave LMI iterations, certified.
 
     Parameters
@@ -203,7 +157,7 @@ def lmi_static_output_feedback(
 
     Returns
     -------
-    DesignResult
+    LMIDesignResult
         Method ``"pof-lmi"``; ``controller["F"]`` (N, m, p); ``objective`` is the LMI
         bound of the last accepted step (the start's certified H2 norm when no step was
         accepted); ``details["history"]`` lists per iteration the LMI bound and the certified
@@ -236,87 +190,8 @@ def lmi_static_output_feedback(
 
 
 # ---------------------------------------------------------------------------------------
-# Several models, one gain
+# Several models, one gain: the driver and its named steps
 # ---------------------------------------------------------------------------------------
-
-
-def multimodel_sof_lmi(models, Pbars, *, constant: bool = False):
-    r"""The convex step of :func:`multimodel_static_output_feedback` (its docstring).
-
-    Parameters
-    ----------
-    models : sequence of DiscretePeriodicSystem
-        :math:`D_{22}`-free loop plants (same period, controls, measurements, disturbances
-        and performance outputs; any state dimensions).
-    Pbars : sequence of ndarray
-        Per model, its linearization points :math:`\bar P^{(i)}_k`, shape (N, n_i, n_i).
-    constant : bool
-        One gain variable for the whole period.
-
-    Returns
-    -------
-    sdp : SDP
-    F : tuple of Variable
-        The shared gain variable(s).
-    W : tuple of tuple of Variable
-        Per model, its cost slacks :math:`W^{(i)}_k`.
-    gamma : Variable or None
-        The worst-case bound (None for one model: the objective is then
-        :math:`\sum_k\operatorname{tr}W_k` itself, the single-plant step of the module docstring).
-    """
-    p0 = models[0]
-    F, Fvars = _gain_variables(p0.period, p0.ncon, p0.nmeas, constant)
-    lmis, W = [], []
-    single = len(models) == 1
-    for i, (p, Pbar) in enumerate(zip(models, Pbars)):
-        li, Wi = _model_lmis(p, Pbar, F, "" if single else str(i))
-        lmis += li
-        W.append(Wi)
-    kind = "constant" if constant else "periodic"
-    if single:
-        objective, gamma, bounds = sum((trace(w) for w in W[0]), Linear()), None, ()
-    else:
-        gamma = Variable.sym("gamma", 1)
-        objective = trace(gamma)
-        bounds = tuple(trace(gamma) - sum((trace(w) for w in Wi), Linear()) for Wi in W)
-    sdp = SDP(
-        f"static {kind} output feedback over {len(models)} model(s), convex-concave step",
-        objective,
-        tuple(lmis),
-        inequalities=bounds,
-        reference=_REFERENCE,
-    )
-    return sdp, Fvars, tuple(W), gamma
-
-
-def _check_models(plant, vertices) -> list[DiscretePeriodicSystem]:
-    if not isinstance(plant, DiscretePeriodicSystem):
-        raise InvalidArgumentError("plant", f"must be a DiscretePeriodicSystem, got {type(plant).__name__}")
-    if plant.ncon == 0 or plant.nmeas == 0:
-        raise InvalidArgumentError("plant", "static output feedback needs controls (ncon) and measurements (nmeas)")
-    if vertices is None:
-        vertices = []
-    if isinstance(vertices, DiscretePeriodicSystem) or not isinstance(vertices, (list, tuple)):
-        raise InvalidArgumentError("vertices", f"must be a list of DiscretePeriodicSystem, got {type(vertices).__name__}")
-    ref = {
-        "period": plant.period,
-        "ncon": plant.ncon,
-        "nmeas": plant.nmeas,
-        "n_disturbances": plant.n_disturbances,
-        "n_performance": plant.n_performance,
-    }
-    for i, v in enumerate(vertices, 1):
-        if not isinstance(v, DiscretePeriodicSystem):
-            raise InvalidArgumentError("vertices", f"model {i} must be a DiscretePeriodicSystem, got {type(v).__name__}")
-        for attr, want in ref.items():
-            got = getattr(v, attr)
-            if got != want:
-                raise InvalidArgumentError("vertices", f"model {i} has {attr} = {got}, the plant (model 0) has {want}")
-        if not np.allclose(v.D22, plant.D22, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(plant.D22), initial=0.0)))):
-            raise InvalidArgumentError(
-                "vertices", f"model {i} has a different D22 than the plant; the gain must see the same feedthrough"
-            )
-    return [plant, *vertices]
 
 
 def multimodel_static_output_feedback(
@@ -332,7 +207,7 @@ def multimodel_static_output_feedback(
     balance: bool = True,
     step_order: int | None = None,
     time_budget: float | None = None,
-) -> DesignResult:
+) -> LMIDesignResult:
     r"""One static output feedback ``u = F y`` with a certified H2 cost on several plants.
 
     The models :math:`i = 0..V` (``plant`` and then ``vertices``) share the period N, the
@@ -407,7 +282,7 @@ def multimodel_static_output_feedback(
 
     Returns
     -------
-    DesignResult
+    LMIDesignResult
         Method ``"pof-lmi"``; ``controller["F"]`` (N, m, p); ``objective`` the worst-case
         guaranteed cost :math:`\sqrt\gamma` of the gain (its certified worst case when no
         step was accepted or the steps were truncated); ``closed_loop``/``certificate`` of the nominal plant.
@@ -434,43 +309,94 @@ def multimodel_static_output_feedback(
     SelfCheckError
         A model's certified H2 norm exceeds its guaranteed cost.
     """
-    models = _check_models(plant, vertices)
+    models = check_sof_models(plant, vertices)
     check_solver(solver)
-    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 1:
-        raise InvalidArgumentError("max_iter", f"must be a positive integer, got {max_iter!r}")
-    if step_order is not None and (isinstance(step_order, bool) or not isinstance(step_order, (int, np.integer)) or step_order < 1):
-        raise InvalidArgumentError("step_order", f"must be a positive integer, got {step_order!r}")
-    if time_budget is not None and (
-        isinstance(time_budget, bool) or not isinstance(time_budget, (int, float, np.floating, np.integer))
-        or not (math.isfinite(time_budget) and time_budget > 0)
-    ):
-        raise InvalidArgumentError("time_budget", f"must be a positive number of seconds, got {time_budget!r}")
-    N, m, py = plant.period, plant.ncon, plant.nmeas
-    loops = [_loop_plant(p) for p in models]
+    max_iter = positive_integer("max_iter", max_iter)
+    if step_order is not None:
+        step_order = positive_integer("step_order", step_order)
+    if time_budget is not None:
+        instance("time_budget", time_budget, numbers.Real, "a positive number of seconds")
+        time_budget = positive_number("time_budget", time_budget)
     t0 = time.perf_counter()
+    loops = [_loop_plant(p) for p in models]
+    Fb, used = sof_start(plant, loops, start, constant=constant)
+    run = _Iteration.at_start(Fb, [_cost(lp, Fb) for lp in loops], used)
+    _iterate(run, loops, constant=constant, max_iter=max_iter, tol=tol, solver=solver, settings=settings,
+             balance=balance, step_order=step_order, time_budget=time_budget, t0=t0)
+    return _result(plant, models, loops, run, constant=constant, solver=solver, step_order=step_order, t0=t0)
 
-    def costs(Fb):
-        return [_cost(lp, Fb) for lp in loops]
 
-    if isinstance(start, str):
-        if start not in _STARTS:
-            raise InvalidArgumentError("start", f"must be one of {_STARTS} or a gain array, got {start!r}")
-        Fb, used = None, start
-        if start in ("auto", "state-feedback"):
-            cand = _state_feedback_start(loops[0], constant)
-            Jc = costs(cand)
-            if all(math.isfinite(j) for j in Jc):
-                Fb, used = cand, "state-feedback"
-            elif start == "state-feedback":
-                bad = [i for i, j in enumerate(Jc) if not math.isfinite(j)]
-                raise NotStabilizingError(
-                    f"the projection of the nominal optimal state feedback on the measurements does not "
-                    f"stabilize model(s) {bad}; use start='pof' or give a gain"
-                )
-        if Fb is None:
-            Fb = _to_loop_gain(plant, periodic_output_feedback(plant, constant=constant).controller["F"])
-            used = "pof"
-    else:
+@dataclass(frozen=True)
+class SOFStep:
+    r"""One solved convex step: the new loop gain and what the SDP guarantees for it.
+
+    Attributes
+    ----------
+    F : ndarray, shape (N, m, p)
+        The step's loop gain :math:`\bar F` (of the :math:`D_{22}`-free plants).
+    bounds : list of float
+        Per model, :math:`\sum_k\operatorname{tr}W^{(i)}_k` (guaranteed squared H2 norm on
+        the models the step was posed on).
+    gamma : float
+        The step's optimal value (:math:`\gamma`, or the single model's bound).
+    solution : SDPSolution
+    """
+
+    F: np.ndarray
+    bounds: list
+    gamma: float
+    solution: SDPSolution
+
+
+@dataclass
+class _Iteration:
+    """The state of the iteration: current gain, its certified and guaranteed costs, history."""
+
+    Fb: np.ndarray
+    J: list  # certified squared H2 norm per model
+    bounds: list  # guaranteed squared cost per model of the current gain (exact gramians at the start)
+    start: str
+    start_h2: list
+    history: list = field(default_factory=list)
+    gamma: float | None = None
+    last: SDPSolution | None = None
+    stopped: str = "max_iter"
+
+    @classmethod
+    def at_start(cls, Fb: np.ndarray, J: list, used: str) -> "_Iteration":
+        bad = [i for i, j in enumerate(J) if not math.isfinite(j)]
+        if bad:
+            raise NotStabilizingError(
+                f"the start gain ({used}) does not stabilize model(s) {bad} of {len(J)}; a multi-model "
+                "design needs a gain that stabilizes every model"
+            )
+        start_h2 = [math.sqrt(j) for j in J]
+        history = [{"iteration": 0, "lmi_h2": None, "lmi_h2_models": None, "h2_models": list(start_h2), "h2": max(start_h2)}]
+        return cls(Fb, list(J), list(J), used, start_h2, history)
+
+
+def sof_start(plant: DiscretePeriodicSystem, loops, start, *, constant: bool) -> tuple[np.ndarray, str]:
+    """The start loop gain and how it was obtained (``"state-feedback"``, ``"pof"``, ``"given"``).
+
+    Parameters
+    ----------
+    plant : DiscretePeriodicSystem
+        The nominal plant (with its :math:`D_{22}`).
+    loops : list of DiscretePeriodicSystem
+        The :math:`D_{22}`-free loop plants of every model (the nominal one first).
+    start : {"auto", "pof", "state-feedback"} or array_like
+        As in :func:`multimodel_static_output_feedback`.
+    constant : bool
+
+    Raises
+    ------
+    InvalidArgumentError
+        A malformed ``start``.
+    NotStabilizingError
+        ``start="state-feedback"`` and the projection does not stabilize every model.
+    """
+    N, m, py = plant.period, plant.ncon, plant.nmeas
+    if not isinstance(start, str):
         F0 = np.asarray(start, dtype=float)
         if F0.shape == (m, py):
             F0 = np.broadcast_to(F0, (N, m, py)).copy()
@@ -478,88 +404,147 @@ def multimodel_static_output_feedback(
             raise InvalidArgumentError("start", f"must be a finite gain of shape ({m}, {py}) or ({N}, {m}, {py})")
         if constant and not np.allclose(F0, F0[0], rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(F0))))):
             raise InvalidArgumentError("start", "must be a constant gain when constant=True")
-        Fb, used = _to_loop_gain(plant, F0), "given"
-    J = costs(Fb)
-    bad = [i for i, j in enumerate(J) if not math.isfinite(j)]
-    if bad:
-        raise NotStabilizingError(
-            f"the start gain ({used}) does not stabilize model(s) {bad} of {len(models)}; a multi-model "
-            "design needs a gain that stabilizes every model"
-        )
-    start_h2 = [math.sqrt(j) for j in J]
-    history = [
-        {"iteration": 0, "lmi_h2": None, "lmi_h2_models": None, "h2_models": list(start_h2), "h2": max(start_h2)}
-    ]
-    bounds = list(J)  # per-model guaranteed cost (squared) of the current gain: exact gramians at the start
-    gamma_cur = None
+        return _to_loop_gain(plant, F0), "given"
+    if start not in _STARTS:
+        raise InvalidArgumentError("start", f"must be one of {_STARTS} or a gain array, got {start!r}")
+    if start in ("auto", "state-feedback"):
+        cand = _state_feedback_start(loops[0], constant)
+        Jc = [_cost(lp, cand) for lp in loops]
+        if all(math.isfinite(j) for j in Jc):
+            return cand, "state-feedback"
+        if start == "state-feedback":
+            bad = [i for i, j in enumerate(Jc) if not math.isfinite(j)]
+            raise NotStabilizingError(
+                f"the projection of the nominal optimal state feedback on the measurements does not "
+                f"stabilize model(s) {bad}; use start='pof' or give a gain"
+            )
+    return _to_loop_gain(plant, periodic_output_feedback(plant, constant=constant).controller["F"]), "pof"
 
-    def step_models(Fb):
-        out = []
-        for lp in loops:
-            if step_order is not None and lp.n_states > step_order:
-                out.append(loop_balanced_truncation(lp, Fb, int(step_order)))
-            else:
-                out.append(scale_states(lp, balancing_scaling(lp) if balance else np.ones(lp.n_states)))
-        return out
 
-    scaled = step_models(Fb) if step_order is None else None
-    last, stopped = None, "max_iter"
-    eps = 1e-9
+def _step_models(loops, Fb: np.ndarray, *, balance: bool, step_order: int | None) -> list[DiscretePeriodicSystem]:
+    """The plants a step is posed on: balanced loops, or loop-balanced truncations at Fb."""
+    out = []
+    for lp in loops:
+        if step_order is not None and lp.n_states > step_order:
+            out.append(loop_balanced_truncation(lp, Fb, int(step_order)))
+        else:
+            out.append(scale_states(lp, balancing_scaling(lp) if balance else np.ones(lp.n_states)))
+    return out
+
+
+def linearization_point(p: DiscretePeriodicSystem, Fb: np.ndarray) -> np.ndarray:
+    r""":math:`\bar P_k`: the observability gramian of the loop at Fb, :math:`\bar P_k = A_{cl}^T\bar P_{k^+}A_{cl} + C_{cl}^TC_{cl} + \epsilon I`.
+
+    The tiny :math:`\epsilon` (1e-9 relative to :math:`C_{cl}^TC_{cl}`) keeps :math:`\bar P_k`
+    positive definite when some states are unobserved.
+    """
+    A, _, C, _ = _closed(p, Fb)
+    CtC = _tr(C) @ C
+    eps = _GRAMIAN_REGULARIZATION * max(1.0, float(np.max(np.abs(CtC))))
+    return periodic_lyapunov_reverse(A, CtC + eps * np.eye(p.n_states))
+
+
+def sof_step(step_models, Fb: np.ndarray, *, constant: bool, solver: str, settings: dict | None) -> SOFStep:
+    """One convex step on ``step_models`` linearized at the loop gain Fb: build, solve, read.
+
+    Raises whatever the solve raises (:class:`~lmi.errors.InfeasibleLMIError`,
+    :class:`~lmi.errors.InaccurateSolveError`, :class:`~lmi.errors.ProblemTooLargeError`).
+    """
+    N, m, py = Fb.shape
+    Pbars = [linearization_point(ps, Fb) for ps in step_models]
+    sdp, Fvars, Wvars, gamma = multimodel_sof_lmi(step_models, Pbars, constant=constant)
+    sol = solve_sdp(sdp, solver, settings=settings)
+    Fnew = np.broadcast_to(sol[Fvars[0]], (N, m, py)).copy() if constant else np.stack([sol[f] for f in Fvars])
+    bounds = [float(sum(np.trace(sol[w]) for w in Wi)) for Wi in Wvars]
+    gam = float(sol.objective) if gamma is None else float(sol[gamma][0, 0])
+    return SOFStep(Fnew, bounds, gam, sol)
+
+
+def accept_step(J: list, Jnew: list) -> tuple[bool, float]:
+    """Whether a step is accepted (every model stable, worst case not increased) and its decrease.
+
+    The decrease is relative, on the worst-case squared H2 norm; a rejected step has
+    decrease 0.
+    """
+    worst, worst_new = max(J), max(Jnew)
+    if not all(math.isfinite(j) for j in Jnew) or worst_new > worst * (1 + 1e-9):
+        return False, 0.0
+    return True, (worst - worst_new) / worst
+
+
+def _iterate(run: _Iteration, loops, *, constant, max_iter, tol, solver, settings, balance, step_order, time_budget, t0):
+    """The convex steps, from ``run``'s start gain; updates ``run`` in place (module docstring)."""
+    scaled = _step_models(loops, run.Fb, balance=balance, step_order=None) if step_order is None else None
     step_time = 0.0
     for it in range(1, int(max_iter) + 1):
         if time_budget is not None and it > 1 and time.perf_counter() - t0 + step_time > time_budget:
-            stopped = f"time budget ({time_budget:g} s)"
-            break
+            run.stopped = f"time budget ({time_budget:g} s)"
+            return
         ts = time.perf_counter()
         try:
-            if step_order is not None:
-                scaled = step_models(Fb)
-            Pbars = []
-            for ps in scaled:
-                A, _, C, _ = _closed(ps, Fb)
-                CtC = _tr(C) @ C
-                Pbars.append(
-                    periodic_lyapunov_reverse(A, CtC + eps * max(1.0, float(np.max(np.abs(CtC)))) * np.eye(ps.n_states))
-                )
-            sdp, Fvars, Wvars, gamma = multimodel_sof_lmi(scaled, Pbars, constant=constant)
-            sol = solve_sdp(sdp, solver, settings=settings)
+            models = scaled if step_order is None else _step_models(loops, run.Fb, balance=balance, step_order=step_order)
+            step = sof_step(models, run.Fb, constant=constant, solver=solver, settings=settings)
         except (NumericalError, MemoryError, np.linalg.LinAlgError) as exc:
-            if last is None:
+            if run.last is None:
                 raise
-            stopped = f"step {it} failed ({type(exc).__name__}: {exc}); the result is the last certified gain"
-            break
-        Fnew = np.broadcast_to(sol[Fvars[0]], (N, m, py)).copy() if constant else np.stack([sol[f] for f in Fvars])
-        Jnew = costs(Fnew)
-        wb = [float(sum(np.trace(sol[w]) for w in Wi)) for Wi in Wvars]
-        gam = float(sol.objective) if gamma is None else float(sol[gamma][0, 0])
-        history.append(
+            run.stopped = f"step {it} failed ({type(exc).__name__}: {exc}); the result is the last certified gain"
+            return
+        Jnew = [_cost(lp, step.F) for lp in loops]
+        run.history.append(
             {
                 "iteration": it,
-                "lmi_h2": math.sqrt(max(gam, 0.0)),
-                "lmi_h2_models": [math.sqrt(max(w, 0.0)) for w in wb],
+                "lmi_h2": math.sqrt(max(step.gamma, 0.0)),
+                "lmi_h2_models": [math.sqrt(max(w, 0.0)) for w in step.bounds],
                 "h2_models": [math.sqrt(j) for j in Jnew],
                 "h2": math.sqrt(max(Jnew)),
             }
         )
-        last = sol
-        worst, worst_new = max(J), max(Jnew)
-        if not all(math.isfinite(j) for j in Jnew) or worst_new > worst * (1 + 1e-9):
-            history[-1]["rejected"] = True
-            stopped = "no decrease"
-            break
-        decrease = (worst - worst_new) / worst
-        Fb, J, bounds, gamma_cur = Fnew, Jnew, wb, gam
+        run.last = step.solution
+        accepted, decrease = accept_step(run.J, Jnew)
+        if not accepted:
+            run.history[-1]["rejected"] = True
+            run.stopped = "no decrease"
+            return
+        run.Fb, run.J, run.bounds, run.gamma = step.F, Jnew, step.bounds, step.gamma
         step_time = time.perf_counter() - ts
         if decrease < tol:
-            stopped = "converged"
-            break
-    F = _from_loop_gain(plant, Fb)
-    tol_cert = CERTIFICATE_RTOL[solver]
+            run.stopped = "converged"
+            return
+
+
+def certify_models(models, F: np.ndarray, J: list, bounds: list, *, exact: bool, rtol: float) -> list[dict]:
+    r"""Certify the gain F on every model; check each against its guaranteed cost.
+
+    Parameters
+    ----------
+    models : list of DiscretePeriodicSystem
+        The generalized plants (with their :math:`D_{22}`).
+    F : ndarray, shape (N, m, p)
+    J : list of float
+        The iteration's certified squared H2 norms of F (checked again, to 1e-8).
+    bounds : list of float
+        Guaranteed squared H2 norms of the step that gave F.
+    exact : bool
+        Whether the steps were posed on the full models (else the guarantees hold for the
+        truncations only and are not checked).
+    rtol : float
+        Solver tolerance.
+
+    Returns
+    -------
+    list of dict
+        Per model ``index``, ``n_states``, ``h2_certified``, ``spectral_radius``,
+        ``h2_guaranteed`` (None when not ``exact``).
+
+    Raises
+    ------
+    SelfCheckError
+        A model's certified H2 norm exceeds its guaranteed cost, or disagrees with J.
+    """
     rows = []
-    exact = step_order is None or all(lp.n_states <= step_order for lp in loops)
     for i, (p, b) in enumerate(zip(models, bounds)):
         cert_i = certify(static_output_feedback_loop(p, F), math.sqrt(J[i]), rtol=1e-8)
-        if exact and cert_i.h2**2 > max(b, 0.0) * (1 + 2 * tol_cert) + 1e-12:
+        if exact and cert_i.h2**2 > max(b, 0.0) * (1 + 2 * rtol) + 1e-12:
             raise SelfCheckError(f"model {i}: certified H2^2 {cert_i.h2**2:.8g} exceeds its guaranteed cost {b:.8g}")
         rows.append(
             {
@@ -568,34 +553,44 @@ def multimodel_static_output_feedback(
                 "h2_certified": cert_i.h2,
                 "spectral_radius": cert_i.spectral_radius,
                 "h2_guaranteed": math.sqrt(max(b, 0.0)) if exact else None,
-                "h2_start": start_h2[i],
             }
         )
+    return rows
+
+
+def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_order, t0) -> LMIDesignResult:
+    """Certify the final gain and assemble the result (the report of the iteration)."""
+    F = _from_loop_gain(plant, run.Fb)
+    exact = step_order is None or all(lp.n_states <= step_order for lp in loops)
+    rows = certify_models(models, F, run.J, run.bounds, exact=exact, rtol=CERTIFICATE_RTOL[solver])
+    for row, h2 in zip(rows, run.start_h2):
+        row["h2_start"] = h2
     closed = static_output_feedback_loop(plant, F)
-    cert = certify(closed, math.sqrt(J[0]), rtol=1e-8)
+    cert = certify(closed, math.sqrt(run.J[0]), rtol=1e-8)
+    last = run.last
     report = last.report() if last is not None else {"name": solver, "status": "no step"}
-    report["iterations_outer"] = len(history) - 1
+    report["iterations_outer"] = len(run.history) - 1
     report["time_s"] = time.perf_counter() - t0
     report["formulation"] = last.sizes.get("name", "") if last is not None else ""
-    objective = math.sqrt(max(gamma_cur, 0.0)) if gamma_cur is not None and exact else math.sqrt(max(J))
+    objective = math.sqrt(max(run.gamma, 0.0)) if run.gamma is not None and exact else math.sqrt(max(run.J))
     details = {
-        "formulation": "convex-concave iterations on cone-complementarity blocks, worst case over models",
-        "reference": "Dinh, Gumussoy, Michiels & Diehl, IEEE TAC 57(6), 2012",
-        "start": used,
-        "start_h2": start_h2[0],
-        "start_h2_models": start_h2,
+        "start": run.start,
+        "start_h2": run.start_h2[0],
+        "start_h2_models": run.start_h2,
         "constant_gain": bool(constant),
         "n_models": len(models),
         "models": rows,
-        "worst_case_h2": math.sqrt(max(J)),
+        "worst_case_h2": math.sqrt(max(run.J)),
         "lmi_bound": (
             "upper (guaranteed cost at every model)" if exact else
             f"guaranteed costs hold for the {step_order}-state truncations; full models: Lyapunov certificate"
         ),
         "step_order": step_order,
-        "history": history,
-        "stopped": stopped,
+        "history": run.history,
+        "stopped": run.stopped,
     }
-    return DesignResult(
-        "pof-lmi", {"F": F}, closed, float(h2_norm(plant.performance_channel())), objective, cert, report, details
+    return LMIDesignResult(
+        "pof-lmi", {"F": F}, closed, float(h2_norm(plant.performance_channel())), objective, cert, report, details,
+        formulation="convex-concave iterations on cone-complementarity blocks, worst case over models",
+        reference="Dinh, Gumussoy, Michiels & Diehl, IEEE TAC 57(6), 2012",
     )

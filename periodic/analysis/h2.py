@@ -33,13 +33,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic.equations.continuous_lyapunov import gramian_increments
-from periodic.equations.discrete_lyapunov import RECIPROCAL_TOL, periodic_lyapunov_forward, periodic_lyapunov_reverse
+from periodic.equations.discrete_lyapunov import (
+    RECIPROCAL_TOL,
+    SingularLyapunovError,
+    periodic_lyapunov_forward,
+    periodic_lyapunov_reverse,
+)
 from periodic.errors import InvalidArgumentError
-from periodic.analysis.floquet import floquet
-from periodic.linalg.monodromy import default_intervals
+from periodic.analysis.floquet import FloquetResult, floquet
+from periodic.linalg.monodromy import default_intervals, factor_grid
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
-__all__ = ["H2Norms", "ContinuousH2", "h2_norm", "continuous_h2_norm"]
+__all__ = ["H2Norms", "ContinuousH2", "h2_norm", "continuous_h2_norm", "h2_undefined_reason", "H2_LOG_RADIUS_LIMIT"]
+
+#: The H2 norm is reported infinite when :math:`\log\rho \ge` this (:math:`\rho^2 \ge 1 -`
+#: ``RECIPROCAL_TOL``): there the periodic Lyapunov equation of the gramian is singular to
+#: working precision (a pair :math:`\mu_i\bar\mu_i` within ``RECIPROCAL_TOL`` of 1).
+H2_LOG_RADIUS_LIMIT = 0.5 * math.log1p(-RECIPROCAL_TOL)
 
 _GRAMIANS = ("controllability", "observability", "both")
 
@@ -113,10 +123,14 @@ def h2_norm(system, *, gramian: str = "controllability") -> float | H2Norms:
     Returns
     -------
     float or H2Norms
-        ``math.inf`` when the system is not asymptotically stable, i.e. when the
-        spectral radius of the monodromy is at least :math:`1 - \sqrt\varepsilon/2`
-        (there the periodic Lyapunov equation is singular to working precision; the
-        command line prints ``null``).
+        ``math.inf`` when the system is not asymptotically stable -- unstable, or
+        marginally stable (multipliers on the unit circle, e.g. an undamped oscillator) --
+        i.e. when the spectral radius of the monodromy is at least
+        :math:`(1 - \sqrt\varepsilon)^{1/2} \approx 1 - \sqrt\varepsilon/2`
+        (:data:`H2_LOG_RADIUS_LIMIT`; there the periodic Lyapunov equation is singular to
+        working precision), or (continuous time) D(t) is not zero.  Never raises for such
+        systems; :func:`h2_undefined_reason` says why (the command line prints ``null``
+        and the reason).
 
     Raises
     ------
@@ -141,15 +155,19 @@ def h2_norm(system, *, gramian: str = "controllability") -> float | H2Norms:
         )
     if gramian not in _GRAMIANS:
         raise InvalidArgumentError("gramian", f"must be one of {_GRAMIANS}, got {gramian!r}")
+    infinite = H2Norms(math.inf, math.inf) if gramian == "both" else math.inf
     if system.n_states:
         log_rho = float(np.max(floquet(system).log_multipliers.real))
-        if log_rho >= 0.5 * math.log1p(-RECIPROCAL_TOL):
-            return H2Norms(math.inf, math.inf) if gramian == "both" else math.inf
-    if gramian == "controllability":
-        return _controllability_h2(system)
-    if gramian == "observability":
-        return _observability_h2(system)
-    return H2Norms(_controllability_h2(system), _observability_h2(system))
+        if log_rho >= H2_LOG_RADIUS_LIMIT:
+            return infinite
+    try:
+        if gramian == "controllability":
+            return _controllability_h2(system)
+        if gramian == "observability":
+            return _observability_h2(system)
+        return H2Norms(_controllability_h2(system), _observability_h2(system))
+    except SingularLyapunovError:  # reciprocal multipliers: not asymptotically stable to working precision
+        return infinite
 
 @dataclass(frozen=True)
 class ContinuousH2(H2Norms):
@@ -187,32 +205,120 @@ def continuous_h2_norm(
     Returns
     -------
     float or ContinuousH2
-        ``inf`` when the system is not exponentially stable or D(t) is not zero
-        (white noise through a feedthrough has infinite variance).
+        ``inf`` when the system is not exponentially stable -- unstable, or marginal
+        (multipliers on the unit circle; spectral radius at least
+        :math:`e^{H2\_LOG\_RADIUS\_LIMIT} \approx 1 - 7.5\cdot10^{-9}`) -- or D(t) is not
+        zero (white noise through a feedthrough has infinite variance); never an error
+        for such systems (:func:`h2_undefined_reason` says which).  The integration grid
+        contains the system's breakpoints (:func:`periodic.linalg.monodromy.factor_grid`).
     """
     if not isinstance(system, ContinuousPeriodicSystem):
         raise InvalidArgumentError("system", f"must be a ContinuousPeriodicSystem, got {type(system).__name__}")
     if gramian not in ("controllability", "observability", "both"):
         raise InvalidArgumentError("gramian", f"must be 'controllability', 'observability' or 'both', got {gramian!r}")
     T = system.period
-    dprobe = system.D(np.linspace(0.0, T, 33))
-    unstable = not floquet(system, intervals=intervals, rtol=rtol).stable
-    if unstable or np.any(dprobe != 0.0):
-        inf = float("inf")
-        return ContinuousH2(inf, inf, 0, 0, 0.0) if gramian == "both" else inf
+    inf = float("inf")
+    infinite = ContinuousH2(inf, inf, 0, 0, 0.0) if gramian == "both" else inf
+    fl = floquet(system, intervals=intervals, rtol=rtol)
+    if _feedthrough(system) or float(np.max(fl.log_multipliers.real, initial=-np.inf)) >= H2_LOG_RADIUS_LIMIT:
+        return infinite
     K = default_intervals(system.A, system.period) if intervals is None else int(intervals)
-    grid = np.linspace(0.0, T, K + 1)
-    inc = gramian_increments(system.A, system.B, system.C, grid, rtol=rtol)
+    grid = factor_grid(T, K, system.breakpoints)
+    inc = gramian_increments(
+        system.A, system.B, system.C, grid, rtol=rtol, breakpoints=system.breakpoints, period=T
+    )
     values = {}
-    if gramian in ("controllability", "both"):
-        L = periodic_lyapunov_forward(inc.Phi, inc.W)
-        values["controllability"] = np.sqrt(max(0.0, (np.sum(np.einsum("kij,kji->k", L, inc.G)) + np.sum(inc.q)) / T))
-    if gramian in ("observability", "both"):
-        P = periodic_lyapunov_reverse(inc.Phi, inc.G)
-        Pnext = np.roll(P, -1, axis=0)
-        values["observability"] = np.sqrt(max(0.0, (np.sum(np.einsum("kij,kji->k", Pnext, inc.W)) + np.sum(inc.q)) / T))
+    try:
+        if gramian in ("controllability", "both"):
+            L = periodic_lyapunov_forward(inc.Phi, inc.W)
+            values["controllability"] = np.sqrt(max(0.0, (np.sum(np.einsum("kij,kji->k", L, inc.G)) + np.sum(inc.q)) / T))
+        if gramian in ("observability", "both"):
+            P = periodic_lyapunov_reverse(inc.Phi, inc.G)
+            Pnext = np.roll(P, -1, axis=0)
+            values["observability"] = np.sqrt(
+                max(0.0, (np.sum(np.einsum("kij,kji->k", Pnext, inc.W)) + np.sum(inc.q)) / T)
+            )
+    except SingularLyapunovError:  # reciprocal multipliers: not asymptotically stable to working precision
+        return infinite
     if gramian != "both":
         return float(values[gramian])
     return ContinuousH2(
-        float(values["controllability"]), float(values["observability"]), K, inc.steps, inc.error_estimate
+        float(values["controllability"]), float(values["observability"]), grid.size - 1, inc.steps, inc.error_estimate
     )
+
+
+def _feedthrough(system: ContinuousPeriodicSystem) -> bool:
+    """D(t) != 0 somewhere (probed on 33 times and at both sides of every breakpoint)."""
+    T = system.period
+    probe = np.linspace(0.0, T, 33)
+    if system.breakpoints:
+        bp = np.asarray(system.breakpoints)
+        probe = np.concatenate([probe, bp + 1e-9 * T, np.mod(bp - 1e-9 * T, T)])
+    return bool(np.any(system.D(probe) != 0.0))
+
+
+def h2_undefined_reason(system, floquet_result: FloquetResult | None = None) -> str | None:
+    r"""Why the H2 norm of ``system`` is not finite, or ``None`` when it is.
+
+    The conditions are exactly those under which :func:`h2_norm` and
+    :func:`continuous_h2_norm` return ``inf``:
+
+    * ``"unstable (spectral radius R)"`` -- a multiplier outside the unit circle, or a
+      Jordan block on it (``FloquetResult.stability == "unstable"``);
+    * ``"not asymptotically stable: K multiplier(s) on the unit circle (|mu| = 1 within
+      TOL)"`` -- marginally stable (``stability == "marginal"``, e.g. an undamped
+      oscillator; TOL is ``FloquetResult.unit_circle_tol``);
+    * ``"not asymptotically stable to working precision: ..."`` -- classified asymptotic,
+      but the spectral radius is within :data:`H2_LOG_RADIUS_LIMIT` of the circle;
+    * ``"continuous feedthrough D(t) != 0"`` -- white noise through a feedthrough has
+      infinite variance (continuous time only).
+
+    Several reasons are joined with ``"; "``.
+
+    Parameters
+    ----------
+    system : DiscretePeriodicSystem or ContinuousPeriodicSystem
+        The system whose norm is asked for, as for :func:`h2_norm` (for a generalized
+        plant, its ``performance_channel()``).
+    floquet_result : FloquetResult, optional
+        :func:`periodic.analysis.floquet.floquet` of the system (or of any system with
+        the same A, e.g. the generalized plant); computed when not given.
+
+    Returns
+    -------
+    str or None
+    """
+    if not isinstance(system, (DiscretePeriodicSystem, ContinuousPeriodicSystem)):
+        raise InvalidArgumentError(
+            "system", f"must be a DiscretePeriodicSystem or ContinuousPeriodicSystem, got {type(system).__name__}"
+        )
+    if floquet_result is not None and not isinstance(floquet_result, FloquetResult):
+        raise InvalidArgumentError("floquet_result", f"must be a FloquetResult, got {type(floquet_result).__name__}")
+    reasons = []
+    if system.n_states:
+        fl = floquet(system) if floquet_result is None else floquet_result
+        rho = fl.spectral_radius
+        if fl.stability == "unstable":
+            jordan = [c for c in fl.details.get("circle_clusters", []) if not c["semisimple"]]
+            if jordan and not np.any(fl.log_multipliers.real > fl.unit_circle_tol):
+                reasons.append(
+                    f"unstable (spectral radius {rho:.12g}: a Jordan block on the unit circle, "
+                    "solutions grow polynomially)"
+                )
+            else:
+                reasons.append(f"unstable (spectral radius {rho:.12g})")
+        elif fl.stability == "marginal":
+            count = int(np.sum(np.abs(fl.log_multipliers.real) <= fl.unit_circle_tol))
+            reasons.append(
+                f"not asymptotically stable: {count} multiplier(s) on the unit circle "
+                f"(|mu| = 1 within {fl.unit_circle_tol:.1e})"
+            )
+        elif float(np.max(fl.log_multipliers.real)) >= H2_LOG_RADIUS_LIMIT:
+            reasons.append(
+                f"not asymptotically stable to working precision: spectral radius {rho:.12g} is within "
+                f"{-math.expm1(H2_LOG_RADIUS_LIMIT):.1e} of the unit circle (the gramian's Lyapunov equation "
+                "is singular there)"
+            )
+    if isinstance(system, ContinuousPeriodicSystem) and _feedthrough(system):
+        reasons.append("continuous feedthrough D(t) != 0 (white noise through it has infinite variance)")
+    return "; ".join(reasons) if reasons else None

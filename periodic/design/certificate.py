@@ -133,6 +133,11 @@ class DesignResult:
         ``name``, ``status``, ``time_s`` and method-specific entries.
     details : dict
         Extra figures (iteration history, residuals, ...).
+    box_check : object or None
+        The gain checked on a grid of a parameter box (robust designs), e.g. an
+        ``lmi.design.box_check.BoxCheck``: any object with ``stable`` (bool),
+        ``worst()`` and a JSON-ready ``to_dict()``; listed in :meth:`to_dict` as
+        ``details["box_check"]``.  Set with ``dataclasses.replace(result, box_check=...)``.
     """
 
     method: str
@@ -143,6 +148,7 @@ class DesignResult:
     certificate: Certificate
     solver: dict
     details: dict = field(default_factory=dict)
+    box_check: object | None = None
 
     @property
     def h2_closed_loop(self) -> float:
@@ -165,5 +171,5 @@ class DesignResult:
             "certificate": self.certificate.to_dict(),
             "solver": self.solver,
             "controller": {k: list(np.shape(v)) for k, v in self.controller.items() if isinstance(v, np.ndarray)},
-            "details": self.details,
+            "details": self.details if self.box_check is None else {**self.details, "box_check": self.box_check.to_dict()},
         }

@@ -73,7 +73,9 @@ def h2_state_feedback(plant) -> DesignResult:
     -------
     DesignResult
         ``controller["K"]``: (N, m, n) discrete gains, or (M, m, n) samples of K(t) on a
-        uniform grid of the period (continuous; K(t) is their trigonometric interpolant).
+        grid of the period (continuous: ``sol.grid``, uniform for smooth plants, where K(t) is
+        their trigonometric interpolant; Chebyshev points on each smooth segment when the
+        plant has breakpoints, with a piecewise interpolant).
         ``objective`` is the Riccati cost J; the certificate recomputes the closed-loop
         H2 norm from the periodic Lyapunov equations.
     """
@@ -102,7 +104,7 @@ def h2_state_feedback(plant) -> DesignResult:
         sol = continuous_periodic_riccati(plant)
         B1 = plant.blocks()["B1"]
         t = sol.grid[:-1]
-        J2 = float(np.mean(np.einsum("kji,kjl,kli->k", B1(t), sol.X[:-1], B1(t))))
+        J2 = float(sol.period_mean(np.einsum("kji,kjl,kli->k", B1(t), sol.X[:-1], B1(t))))
         K = sol.gain(t)
         solve_time = time.perf_counter() - t0
         closed = state_feedback_loop(plant, sol.gain)

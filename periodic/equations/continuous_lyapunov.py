@@ -54,7 +54,7 @@ import numpy as np
 
 from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from periodic.errors import InvalidArgumentError
-from periodic.linalg.monodromy import default_intervals
+from periodic.linalg.monodromy import default_intervals, factor_grid
 from periodic.systems import PeriodicFunction
 from periodic.linalg.transition import transition_factors
 
@@ -79,11 +79,21 @@ class GramianIncrements:
 
 
 def gramian_increments(
-    A: Callable, B: Callable, C: Callable, grid: np.ndarray, *, rtol: float = 1e-12
+    A: Callable,
+    B: Callable,
+    C: Callable,
+    grid: np.ndarray,
+    *,
+    rtol: float = 1e-12,
+    breakpoints=(),
+    period: float | None = None,
 ) -> GramianIncrements:
     """Transition factors and Van Loan integrals W_j, G_j, q_j on each interval of ``grid``.
 
     ``A``, ``B``, ``C`` are vectorized callables (times (M,) -> (M, rows, cols)).
+    ``breakpoints`` (switching times, repeating with ``period`` if given) split the
+    intervals that contain one (:func:`periodic.linalg.transition.transition_factors`);
+    the increments are still one per interval of ``grid``.
     """
     n = A(0.0).shape[0]
 
@@ -100,7 +110,7 @@ def gramian_increments(
         out[..., 2 * n :, 2 * n :] = -at
         return out
 
-    tf = transition_factors(H, grid, rtol=rtol)
+    tf = transition_factors(H, grid, rtol=rtol, breakpoints=breakpoints, period=period)
     Z = tf.factors
     Phi = Z[:, n : 2 * n, n : 2 * n]
     PhiT = np.swapaxes(Phi, -1, -2)
@@ -124,6 +134,7 @@ def continuous_periodic_lyapunov(
     direction: str = "forward",
     intervals: int | None = None,
     rtol: float = 1e-12,
+    breakpoints=(),
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Bounded periodic solution of a periodic Lyapunov differential equation.
 
@@ -138,15 +149,19 @@ def continuous_periodic_lyapunov(
     period : float
     direction : {"forward", "reverse"}
     intervals : int, optional
-        Number of grid intervals K (default from the frozen-time stiffness, >= 32).
+        Number of equal grid intervals K (default from the frozen-time stiffness, >= 32).
     rtol : float
         Relative accuracy of the interval integrals.
+    breakpoints : sequence of float
+        Switching times of A or Q in [0, T); they are added to the grid
+        (:func:`periodic.linalg.monodromy.factor_grid`).
 
     Returns
     -------
-    grid : ndarray, shape (K+1,)
-    X : ndarray, shape (K+1, n, n)
-        The solution at the grid points (``X[K] == X[0]``).
+    grid : ndarray, shape (K'+1,)
+        The factor grid (K equal intervals plus the breakpoints).
+    X : ndarray, shape (K'+1, n, n)
+        The solution at the grid points (``X[-1] == X[0]``).
     """
     fa = _function("A", A, period)
     fq = _function("Q", Q, period)
@@ -162,7 +177,8 @@ def continuous_periodic_lyapunov(
     if np.min(np.linalg.eigvalsh(probe)) < -1e-12 * qscale:
         raise InvalidArgumentError("Q", "must be positive semidefinite (the solution is a gramian)")
     K = default_intervals(fa, period) if intervals is None else int(intervals)
-    grid = np.linspace(0.0, period, K + 1)
+    grid = factor_grid(period, K, breakpoints)
+    bp = dict(breakpoints=breakpoints, period=period)
 
     def sqrt_psd(t):
         q = fq(t)
@@ -172,12 +188,14 @@ def continuous_periodic_lyapunov(
 
     zeros = np.zeros((n, n))
     if direction == "forward":
-        inc = gramian_increments(fa, sqrt_psd, lambda t: np.broadcast_to(zeros, np.shape(t) + (n, n)), grid, rtol=rtol)
+        inc = gramian_increments(
+            fa, sqrt_psd, lambda t: np.broadcast_to(zeros, np.shape(t) + (n, n)), grid, rtol=rtol, **bp
+        )
         X = periodic_lyapunov_forward(inc.Phi, inc.W)
     else:
         inc = gramian_increments(
             fa, lambda t: np.broadcast_to(zeros, np.shape(t) + (n, n)),
-            lambda t: np.swapaxes(sqrt_psd(t), -1, -2), grid, rtol=rtol,
+            lambda t: np.swapaxes(sqrt_psd(t), -1, -2), grid, rtol=rtol, **bp,
         )
         X = periodic_lyapunov_reverse(inc.Phi, inc.G)
     return grid, np.concatenate([X, X[:1]], axis=0)

@@ -26,7 +26,10 @@ matrix equations with applications to periodic system norms computation", CDC-EC
    :math:`[U_1; U_2] = \Psi_i^{-1}[I; X(t_{i+1})]`, the direction in which the stabilizing
    solution is attracting; one lap of the period must reproduce :math:`X(0)`;
 4. between grid points X(t) is the trigonometric interpolant of the uniform samples
-   (X is smooth and T-periodic, so this converges geometrically); its accuracy is
+   (X is smooth and T-periodic, so this converges geometrically) -- or, for a system
+   with switching times (``breakpoints``), where X is continuous but its derivative
+   jumps, a piecewise Chebyshev interpolant on the segments between them (the grid is
+   then Chebyshev--Lobatto points of each segment); its accuracy is
    verified by the residual of the differential equation in integrated form on every
    grid interval (5-point Gauss quadrature of the right-hand side on the interpolant),
    which is free of the noise amplification of a differentiated interpolant.
@@ -45,12 +48,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from periodic.errors import InvalidArgumentError, NotStabilizingError, SelfCheckError
-from periodic.linalg.monodromy import continuous_log_multipliers
+from periodic.linalg.monodromy import continuous_log_multipliers, factor_grid
 from periodic.linalg.periodic_schur import periodic_schur, reorder_periodic_schur
 from periodic.systems import ContinuousPeriodicSystem, PeriodicFunction
 from periodic.linalg.transition import transition_factors
 
-__all__ = ["TrigonometricInterpolant", "ContinuousRiccatiSolution", "continuous_periodic_riccati"]
+__all__ = [
+    "TrigonometricInterpolant",
+    "PiecewiseChebyshevInterpolant",
+    "chebyshev_segment_grid",
+    "ContinuousRiccatiSolution",
+    "continuous_periodic_riccati",
+]
 
 
 class TrigonometricInterpolant:
@@ -93,6 +102,133 @@ class TrigonometricInterpolant:
         return self._eval(t, True)
 
 
+def _clenshaw_curtis(N: int) -> np.ndarray:
+    """Clenshaw--Curtis weights of the N+1 Chebyshev--Lobatto points on [-1, 1] (Trefethen 2000, ``clencurt``)."""
+    theta = np.pi * np.arange(N + 1) / N
+    w = np.zeros(N + 1)
+    v = np.ones(N - 1)
+    inner = theta[1:-1]
+    if N % 2 == 0:
+        w[0] = w[N] = 1.0 / (N * N - 1)
+        for k in range(1, N // 2):
+            v -= 2.0 * np.cos(2 * k * inner) / (4 * k * k - 1)
+        v -= np.cos(N * inner) / (N * N - 1)
+    else:
+        w[0] = w[N] = 1.0 / (N * N)
+        for k in range(1, (N - 1) // 2 + 1):
+            v -= 2.0 * np.cos(2 * k * inner) / (4 * k * k - 1)
+    w[1:-1] = 2.0 * v / N
+    return w
+
+
+def chebyshev_segment_grid(period: float, breakpoints, samples: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    r"""Grid for a T-periodic function that is smooth between switching times.
+
+    The period is cut at 0 and at every breakpoint into segments :math:`[\alpha_j, \beta_j]`;
+    each gets :math:`N_j = \max(8, \lceil M(\beta_j - \alpha_j)/T\rceil)` intervals between
+    Chebyshev--Lobatto points :math:`\tfrac{\alpha+\beta}{2} - \tfrac{\beta-\alpha}{2}\cos(\pi k/N_j)`.
+
+    Returns
+    -------
+    grid : ndarray
+        Increasing, from 0 to T, segment end points shared.
+    segments : list of (start, stop)
+        Index ranges into ``grid`` (inclusive of both ends) of each segment.
+    """
+    cuts = np.union1d([0.0, float(period)], np.asarray(breakpoints, dtype=float))
+    points = [np.zeros(1)]
+    segments = []
+    start = 0
+    for alpha, beta in zip(cuts[:-1], cuts[1:]):
+        N = max(8, int(np.ceil(samples * (beta - alpha) / period)))
+        x = 0.5 * (alpha + beta) - 0.5 * (beta - alpha) * np.cos(np.pi * np.arange(N + 1) / N)
+        x[0], x[-1] = alpha, beta
+        points.append(x[1:])
+        segments.append((start, start + N))
+        start += N
+    return np.concatenate(points), segments
+
+
+class PiecewiseChebyshevInterpolant:
+    r"""T-periodic matrix function, polynomial on each segment between switching times.
+
+    On each segment (see :func:`chebyshev_segment_grid`) the samples at the
+    Chebyshev--Lobatto points are interpolated by the barycentric formula (weights
+    :math:`(-1)^k`, halved at the ends; Berrut & Trefethen 2004), which
+    converges geometrically for a function analytic on the segment -- as the solution of a
+    Riccati equation with piecewise-analytic coefficients is -- whereas a trigonometric
+    interpolant of a function with kinks converges only like :math:`M^{-2}`.  At a
+    breakpoint the value of the segment that starts there is used (right-continuous).
+    Vectorized over t.  ``quadrature_weights`` are the Clenshaw--Curtis weights of the
+    grid: :math:`\frac1T\int_0^T f\,dt \approx \sum_i w_i f(t_i)` over ``grid[:-1]``.
+    """
+
+    def __init__(self, samples: np.ndarray, grid: np.ndarray, segments, period: float):
+        samples = np.asarray(samples, dtype=float)
+        self.period = float(period)
+        self.grid = np.asarray(grid, dtype=float)
+        self.segments = [(int(a), int(b)) for a, b in segments]
+        self.shape = samples.shape[1:]
+        self._samples = samples
+        self._starts = np.array([self.grid[a] for a, _ in self.segments])
+        full = np.zeros(self.grid.size)
+        self._bary = []
+        self._diff = []
+        for a, b in self.segments:
+            N = b - a
+            w = (-1.0) ** np.arange(N + 1)
+            w[0] *= 0.5
+            w[-1] *= 0.5
+            self._bary.append(w)
+            half = 0.5 * (self.grid[b] - self.grid[a])
+            full[a : b + 1] += half * _clenshaw_curtis(N)
+            self._diff.append(self._differentiation(self.grid[a : b + 1], w))
+        full[0] += full[-1]
+        self.quadrature_weights = full[:-1] / self.period
+
+    @staticmethod
+    def _differentiation(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Barycentric differentiation matrix on the nodes x."""
+        dx = x[:, None] - x[None, :]
+        np.fill_diagonal(dx, 1.0)
+        D = (w[None, :] / w[:, None]) / dx
+        np.fill_diagonal(D, 0.0)
+        np.fill_diagonal(D, -np.sum(D, axis=1))
+        return D
+
+    def _eval(self, t, derivative: bool) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        flat = np.mod(t.reshape(-1), self.period)
+        seg = np.clip(np.searchsorted(self._starts, flat, side="right") - 1, 0, len(self.segments) - 1)
+        out = np.empty((flat.size,) + self.shape)
+        for j, (a, b) in enumerate(self.segments):
+            idx = np.nonzero(seg == j)[0]
+            if idx.size == 0:
+                continue
+            x = self.grid[a : b + 1]
+            f = self._samples[a : b + 1].reshape(b - a + 1, -1)
+            if derivative:
+                f = self._diff[j] @ f
+            w = self._bary[j]
+            d = flat[idx, None] - x[None, :]
+            exact = d == 0.0
+            d = np.where(exact, 1.0, d)
+            c = w[None, :] / d
+            val = (c @ f) / np.sum(c, axis=1)[:, None]
+            hit = np.nonzero(np.any(exact, axis=1))[0]
+            if hit.size:
+                val[hit] = f[np.argmax(exact[hit], axis=1)]
+            out[idx] = val.reshape((idx.size,) + self.shape)
+        return out.reshape(t.shape + self.shape)
+
+    def __call__(self, t) -> np.ndarray:
+        return self._eval(t, False)
+
+    def derivative(self, t) -> np.ndarray:
+        """Time derivative of the interpolant (differentiation matrix on each segment)."""
+        return self._eval(t, True)
+
+
 @dataclass(frozen=True)
 class ContinuousRiccatiSolution:
     """Stabilizing T-periodic PRDE solution with its checks.
@@ -100,10 +236,12 @@ class ContinuousRiccatiSolution:
     Attributes
     ----------
     grid : ndarray (M+1,)
-        Uniform grid over one period.
+        Grid over one period: uniform, or -- for a system with breakpoints --
+        Chebyshev--Lobatto points on each segment between switching times
+        (:func:`chebyshev_segment_grid`).
     X : ndarray (M+1, n, n)
         The solution on the grid (``X[M] == X[0]``).
-    interpolant : TrigonometricInterpolant
+    interpolant : TrigonometricInterpolant or PiecewiseChebyshevInterpolant
         X(t) for any t.
     residual : float
         Max relative residual of the integrated differential equation over the grid
@@ -126,6 +264,25 @@ class ContinuousRiccatiSolution:
     closed_loop_spectral_radius: float
     time_s: float
     details: dict = field(default_factory=dict)
+    weights: np.ndarray | None = None
+
+    @property
+    def quadrature_weights(self) -> np.ndarray:
+        r"""Weights :math:`w_i` on ``grid[:-1]`` with :math:`\frac1T\int_0^T f\,dt \approx \sum_i w_i f(t_i)`.
+
+        :math:`1/M` on a uniform grid (the trapezoidal rule, spectrally accurate for a
+        smooth periodic f); the Clenshaw--Curtis weights of each segment for a system
+        with breakpoints.  The optimal cost is
+        :math:`J^2 = \sum_i w_i \operatorname{tr}(B_1^TX B_1)(t_i)`.
+        """
+        if self.weights is not None:
+            return self.weights
+        M = self.grid.size - 1
+        return np.full(M, 1.0 / M)
+
+    def period_mean(self, values: np.ndarray) -> np.ndarray:
+        r""":math:`\frac1T\int_0^T f\,dt` from the values ``f(grid[:-1])`` (first axis)."""
+        return np.tensordot(self.quadrature_weights, np.asarray(values, dtype=float), axes=(0, 0))
 
 
 def _weights(system: ContinuousPeriodicSystem):
@@ -193,7 +350,10 @@ def continuous_periodic_riccati(
         Generalized plant with ``ncon`` controls; the weights come from the performance
         channel: :math:`Q = C_1^TC_1`, :math:`R = D_{12}^TD_{12}`, :math:`S = C_1^TD_{12}`.
     samples : int
-        M, uniform grid points for X(t) (and the trigonometric interpolant).
+        M, uniform grid points for X(t) (and the trigonometric interpolant).  For a
+        system with breakpoints, about M Chebyshev--Lobatto points spread over the
+        segments between switching times (at least 8 intervals each), and a piecewise
+        polynomial interpolant (:class:`PiecewiseChebyshevInterpolant`).
     rtol : float
         Relative accuracy of the Hamiltonian transition matrices.
     residual_tol : float
@@ -248,8 +408,12 @@ def continuous_periodic_riccati(
         out[..., n:, n:] = -np.swapaxes(abar, -1, -2)
         return out
 
-    grid = np.linspace(0.0, T, samples + 1)
-    Psi = transition_factors(hamiltonian, grid, rtol=rtol).factors
+    switching = bool(system.breakpoints)
+    if switching:
+        grid, segments = chebyshev_segment_grid(T, system.breakpoints, samples)
+    else:
+        grid = factor_grid(T, samples)  # uniform: the trigonometric interpolant needs it
+    Psi = transition_factors(hamiltonian, grid, rtol=rtol, breakpoints=system.breakpoints, period=T).factors
     schur = periodic_schur(Psi)
     logs = np.asarray(schur.log_eigenvalues).real
     n_stable = int(np.sum(logs < 0))
@@ -278,11 +442,12 @@ def continuous_periodic_riccati(
         raise NotStabilizingError(f"the stable subspace is not a graph (cond(U1) = {np.linalg.cond(U1):.2e})")
     X0 = np.linalg.solve(U1.T, U2.T).T
     X0 = 0.5 * (X0 + X0.T)
-    X = np.empty((samples + 1, n, n))
+    M = grid.size - 1
+    X = np.empty((M + 1, n, n))
     first_lap = None
     for lap_count in range(1, max_laps + 1):
-        X[samples] = X0
-        for i in range(samples - 1, -1, -1):
+        X[M] = X0
+        for i in range(M - 1, -1, -1):
             V = np.linalg.solve(Psi[i], np.vstack([np.eye(n), X[i + 1]]))
             Xi = np.linalg.solve(V[:n].T, V[n:].T).T
             X[i] = 0.5 * (Xi + Xi.T)
@@ -295,8 +460,13 @@ def continuous_periodic_riccati(
         raise SelfCheckError(
             f"backward laps do not reproduce X(0): first lap {first_lap:.2e}, last {lap:.2e} after {lap_count} laps"
         )
-    X[samples] = X[0]
-    interp = TrigonometricInterpolant(X[:-1], T)
+    X[M] = X[0]
+    if switching:
+        interp = PiecewiseChebyshevInterpolant(X, grid, segments, T)
+        weights = interp.quadrature_weights
+    else:
+        interp = TrigonometricInterpolant(X[:-1], T)
+        weights = None
     residual = _integrated_residual(interp, grid, system.A, B2, Q, R, S)
     if residual > residual_tol:
         raise SelfCheckError(
@@ -308,7 +478,9 @@ def continuous_periodic_riccati(
         return -np.linalg.solve(R(t), np.swapaxes(xt @ B2(t) + S(t), -1, -2))
 
     gain_fn = PeriodicFunction("K", gain, T)
-    closed_logs, _, _ = continuous_log_multipliers(lambda t: system.A(t) + B2(t) @ gain_fn(t), T, rtol=rtol)
+    closed_logs, _, _ = continuous_log_multipliers(
+        lambda t: system.A(t) + B2(t) @ gain_fn(t), T, rtol=rtol, breakpoints=system.breakpoints
+    )
     rho = float(np.exp(np.max(closed_logs.real)))
     if not rho < 1.0:
         raise NotStabilizingError(f"the PRDE solution does not stabilize: closed-loop spectral radius {rho:.6g}")
@@ -323,4 +495,5 @@ def continuous_periodic_riccati(
         rho,
         time.perf_counter() - t_start,
         {"hamiltonian_log_multipliers": srt, "laps": lap_count, "first_lap_change": first_lap},
+        weights,
     )

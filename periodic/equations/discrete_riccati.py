@@ -103,7 +103,7 @@ class SymplecticSplit:
         :math:`\|P_0 - P_0^T\|_1 / \|P_0\|_1` of the subspace solution before
         symmetrization (NaN when the split was not used).
     used : bool
-        Whether the subspace solution seeded the sweeps.  It is not used when the split is
+        Whether the subspace solution initialized the sweeps.  It is not used when the split is
         unreliable: ``n_stable != n``, a failed reordering, or a singular :math:`U_1`
         together with ``pairing_error > sqrt(eps)``.  This happens when the moduli of the
         multipliers span more than one 2n x 2n pencil can resolve (very long or very

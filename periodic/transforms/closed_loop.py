@@ -35,7 +35,9 @@ def state_feedback_loop(plant, K):
     """w -> z closed loop with ``u = K x``: (A + B2 K, B1, C1 + D12 K, D11).
 
     ``K`` is an array (N, m, n) for a discrete plant, or a callable t -> (m, n) (or a
-    :class:`~periodic.systems.PeriodicFunction`) for a continuous plant.
+    :class:`~periodic.systems.PeriodicFunction`) for a continuous plant; the continuous
+    closed loop keeps the plant's breakpoints (a gain that switches elsewhere: add its
+    switching times with ``with_breakpoints``).
     """
     if plant.ncon == 0:
         raise InvalidArgumentError("plant", "has no control inputs (ncon = 0)")
@@ -51,7 +53,7 @@ def state_feedback_loop(plant, K):
     def C(t):
         return b["C1"](t) + b["D12"](t) @ Kf(t)
 
-    return ContinuousPeriodicSystem(A, b["B1"], C, b["D11"], period=plant.period)
+    return ContinuousPeriodicSystem(A, b["B1"], C, b["D11"], period=plant.period, breakpoints=plant.breakpoints)
 
 
 def _solve_loop(D22, F):

@@ -11,7 +11,9 @@ With N samples per period, :math:`t_k = kT/N`, the input held constant on
 
 an N-periodic discrete system.  :math:`\Phi` and :math:`\Gamma` come from one transition
 matrix of the augmented generator :math:`\begin{bmatrix} A & B \\ 0 & 0\end{bmatrix}`
-(:mod:`periodic.linalg.transition`, Magnus-6 to a stated relative tolerance).  For a
+(:mod:`periodic.linalg.transition`, Magnus-6 to a stated relative tolerance; a sampling
+interval that contains a switching time of the system is integrated in pieces split
+there, so the samples need not be aligned with the switching).  For a
 continuous white-noise input of intensity :math:`W` the sampled state noise has the
 exact covariance :math:`\int \Phi(t_{k+1},s)B W B^T\Phi(t_{k+1},s)^T ds`
 (:func:`sampled_noise_covariance`; Van Loan, IEEE TAC 23, 1978).
@@ -24,6 +26,7 @@ import numpy as np
 from periodic.equations.continuous_lyapunov import gramian_increments
 from periodic.errors import InvalidArgumentError
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
+from periodic.linalg.monodromy import factor_grid
 from periodic.linalg.transition import transition_factors
 
 __all__ = ["zoh_discretize", "sampled_noise_covariance"]
@@ -66,8 +69,8 @@ def zoh_discretize(system: ContinuousPeriodicSystem, steps: int, *, rtol: float 
         out[..., :n, n:] = fb(t)
         return out
 
-    grid = np.linspace(0.0, system.period, N + 1)
-    Z = transition_factors(F, grid, rtol=rtol).factors
+    grid = factor_grid(system.period, N)  # the sample times; switching times split inside
+    Z = transition_factors(F, grid, rtol=rtol, breakpoints=system.breakpoints, period=system.period).factors
     tk = grid[:-1]
     return DiscretePeriodicSystem(
         Z[:, :n, :n], Z[:, :n, n:], system.C(tk), system.D(tk), ncon=system.ncon, nmeas=system.nmeas
@@ -107,9 +110,10 @@ def sampled_noise_covariance(
     w, v = np.linalg.eigh(0.5 * (W + W.T))
     root = v * np.sqrt(np.clip(w, 0.0, None))
     fb = system.B
-    grid = np.linspace(0.0, system.period, N + 1)
+    grid = factor_grid(system.period, N)  # the sample times; switching times split inside
     zero_c = np.zeros((1, n))
     inc = gramian_increments(
-        system.A, lambda t: fb(t)[..., :, sl] @ root, lambda t: np.broadcast_to(zero_c, np.shape(t) + (1, n)), grid, rtol=rtol
+        system.A, lambda t: fb(t)[..., :, sl] @ root, lambda t: np.broadcast_to(zero_c, np.shape(t) + (1, n)), grid,
+        rtol=rtol, breakpoints=system.breakpoints, period=system.period,
     )
     return inc.W

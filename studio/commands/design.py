@@ -1,6 +1,8 @@
-"""The ``design`` job: dispatch ``--method`` to the design functions, save designs.
+"""``pstudio design``: the method table, parameter boxes, the design run, saved designs.
 
-Design options given with ``--param`` (the others go to the plant):
+:data:`METHODS` is the one table of the ``--method`` names: what each method needs from
+the plant, the design options (``--param name=value``) it accepts and what plant
+parameter ranges mean for it.  Design options (the others go to the plant):
 
 * ``constant=true`` -- one static gain for the whole period (``pof``, ``pof-lmi``);
 * ``engine=riccati|lmi`` (``h2-output``) -- the two-Riccati compensator (default) or the
@@ -8,44 +10,111 @@ Design options given with ``--param`` (the others go to the plant):
   with ``solver=...``), whose controller recovery can be badly conditioned;
 * ``steps=N`` -- samples per period when a continuous plant must be discretized
   (exact ZOH, :func:`periodic.transforms.discretize.zoh_discretize`) for a discrete-only method;
-* LMI methods (:mod:`studio.methods.lmi_methods`): ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``,
-  ``form=riccati|dual``, ``max_control_variance=v``, ``per_step=true`` (``lmi``),
-  ``segments=S`` (``lmi-lifted``),
-  ``start=...``, ``max_iter=...``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``).
+* LMI methods (their options: :data:`studio.methods.lmi_methods.LMI_METHODS`):
+  ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``, ``form=riccati|dual``,
+  ``max_control_variance=v``, ``per_step=true`` (``lmi``), ``segments=S`` (``lmi-lifted``),
+  ``start=...``, ``max_iter=...``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``),
+  ``gamma=G`` (``hinf``: level to achieve; ``h2-hinf``: the H-infinity bound, required),
+  ``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``: closed-loop Floquet multipliers in
+  ``|mu| <= r``).
 
 ``robust-lmi`` takes the polytope from plant parameters given as ranges,
 ``--param alpha=0.8:1.2 --param beta=0.5:2``: the vertices are the plants at all corners
-of the box, and the nominal plant is the one at its centre.  ``pof-lmi`` with ranges is
-the multi-model static output feedback over the centre and the corners.
+of the box, and the nominal plant is the one at its centre; the gain is then checked on
+a grid of the box (:func:`lmi.design.box_check.check_box`, ``box_points`` per axis).
+``pof-lmi`` with ranges is the multi-model static output feedback over the centre and
+the corners.
+
+:func:`run` returns the ``pstudio design --json`` document, :func:`print_result` prints
+the human summary.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
 
 from periodic import ContinuousPeriodicSystem, InvalidArgumentError
 from periodic.design.certificate import DesignResult
+from periodic.validation import integer
+from studio.methods.lmi_methods import LMI_METHODS
 
-__all__ = ["DESIGN_OPTIONS", "METHODS", "split_params", "robust_box", "run_design", "save_design", "load_design"]
+__all__ = [
+    "Method", "METHODS", "DESIGN_OPTIONS", "split_params", "robust_box", "run_design", "run", "print_result",
+    "save_design", "load_design",
+]
 
-DESIGN_OPTIONS = {
-    "constant", "steps", "solver", "form", "segments", "start", "max_iter", "step_order", "time_budget", "engine",
-    "max_control_variance", "per_step",
+#: Options every LMI method accepts besides its own (``LMI_METHODS``).
+_LMI_COMMON = frozenset({"solver", "steps"})
+#: Passed by the caller from parameter ranges, never given with ``--param``.
+_INTERNAL = frozenset({"vertices"})
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """One design method of ``pstudio design --method``.
+
+    Attributes
+    ----------
+    name : str
+    summary : str
+        One line for the help.
+    needs_measurements : bool
+        Output feedback: the plant must have measured outputs (``nmeas > 0``).
+    discrete_only : bool
+        A continuous plant is discretized first (exact ZOH, ``steps=N`` per period).
+    options : frozenset of str
+        The design options (``--param name=value``) it accepts.
+    ranges : {None, "polytope", "models"}
+        What plant parameters given as ranges ``LO:HI`` mean: the vertices of a polytope
+        of plants (required), the extra models of a multi-model design, or nothing (an
+        error).
+    lmi : bool
+        Solved by :func:`studio.methods.lmi_methods.run_lmi_design`.
+    """
+
+    name: str
+    summary: str
+    needs_measurements: bool
+    discrete_only: bool
+    options: frozenset
+    ranges: str | None = None
+    lmi: bool = False
+
+
+def _lmi(name: str, summary: str, needs_measurements: bool, ranges: str | None = None) -> Method:
+    return Method(
+        name, summary, needs_measurements, False, frozenset(LMI_METHODS[name]) - _INTERNAL | _LMI_COMMON, ranges, True
+    )
+
+
+#: The design methods (DESIGN.md), in the order of the help.
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("riccati", "H2 state feedback, periodic Riccati equation", False, False, frozenset()),
+        Method(
+            "h2-output", "H2 dynamic output feedback, filter and control periodic Riccati equations",
+            True, True, frozenset({"steps", "engine", "solver"}),
+        ),
+        Method(
+            "pof", "static periodic output feedback, Varga-Pieters gradient (constant=true: one gain)",
+            True, True, frozenset({"steps", "constant"}),
+        ),
+        _lmi("lmi", "H2 state feedback, cyclic LMI", False),
+        _lmi("lmi-lifted", "H2 state feedback, lifted LMI", False),
+        _lmi("pof-lmi", "static output feedback by iterative LMIs (ranges: one gain for several models)", True, "models"),
+        _lmi("robust-lmi", "H2 guaranteed cost over a box of plant parameters (ranges LO:HI)", False, "polytope"),
+        _lmi("hinf", "H-infinity state feedback, cyclic bounded-real LMI (gamma=G: achieve G; default minimal)", False),
+        _lmi("h2-hinf", "mixed H2/H-infinity state feedback: H2 bound under H-infinity <= gamma=G", False),
+    )
 }
 
-#: method name -> (needs measurements, discrete only)
-METHODS = {
-    "riccati": (False, False),
-    "h2-output": (True, True),
-    "pof": (True, True),
-    "lmi": (False, False),
-    "lmi-lifted": (False, False),
-    "pof-lmi": (True, False),
-    "robust-lmi": (False, False),
-}
-_LMI = {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
+#: Every design option of some method: ``--param`` names that do not go to the plant.
+DESIGN_OPTIONS = frozenset().union(*(m.options for m in METHODS.values()))
 
 
 def robust_box(plant_params: dict) -> tuple[dict, list[dict], dict, dict]:
@@ -54,8 +123,6 @@ def robust_box(plant_params: dict) -> tuple[dict, list[dict], dict, dict]:
     Returns ``(centre, corners, ranges, fixed)``: the parameter dicts of the box centre and
     of its corners, the ranges ``name -> (LO, HI)`` and the fixed parameters.
     """
-    import itertools
-
     ranges, fixed = {}, {}
     for name, value in plant_params.items():
         if isinstance(value, str) and ":" in value:
@@ -78,10 +145,16 @@ def robust_box(plant_params: dict) -> tuple[dict, list[dict], dict, dict]:
 
 
 def split_params(params: dict) -> tuple[dict, dict]:
-    """Separate design options from plant parameters."""
+    """Separate design options (:data:`DESIGN_OPTIONS`) from plant parameters."""
     design = {k: v for k, v in params.items() if k in DESIGN_OPTIONS}
     plant = {k: v for k, v in params.items() if k not in DESIGN_OPTIONS}
     return design, plant
+
+
+def _method(method: str) -> Method:
+    if method not in METHODS:
+        raise InvalidArgumentError("--method", f"unknown method {method!r} (available: {', '.join(METHODS)})")
+    return METHODS[method]
 
 
 def run_design(plant, method: str, options: dict) -> DesignResult:
@@ -90,16 +163,14 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
     from periodic.design.h2_feedback import h2_output_feedback, h2_state_feedback
     from periodic.design.static_output_feedback import periodic_output_feedback
 
-    if method not in METHODS:
-        raise InvalidArgumentError("--method", f"unknown method {method!r} (available: {', '.join(METHODS)})")
-    needs_meas, discrete_only = METHODS[method]
+    spec = _method(method)
     if plant.ncon == 0:
         raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
-    if needs_meas and plant.nmeas == 0:
+    if spec.needs_measurements and plant.nmeas == 0:
         raise InvalidArgumentError(
             "--method", f"{method} needs measured outputs, but the plant has none (state feedback plant): use riccati"
         )
-    if method in _LMI:
+    if spec.lmi:
         from studio.methods.lmi_methods import run_lmi_design
 
         return run_lmi_design(plant, method, options)
@@ -113,9 +184,9 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
     lmi_only = set(options) - {"constant", "steps"}
     if lmi_only:
         raise InvalidArgumentError("--param", f"{sorted(lmi_only)[0]}=... applies to the LMI methods only")
-    if "constant" in options and method != "pof":
+    if "constant" in options and "constant" not in spec.options:
         raise InvalidArgumentError("--param", "constant=... applies to --method pof or pof-lmi only")
-    if discrete_only and isinstance(plant, ContinuousPeriodicSystem):
+    if spec.discrete_only and isinstance(plant, ContinuousPeriodicSystem):
         steps = options.get("steps", 28)
         plant = zoh_discretize(plant, steps)
     elif "steps" in options:
@@ -132,6 +203,106 @@ def run_design(plant, method: str, options: dict) -> DesignResult:
     if not isinstance(constant, bool):
         raise InvalidArgumentError("--param", f"constant must be true or false, got {constant!r}")
     return periodic_output_feedback(plant, constant=constant)
+
+
+def _ranged(plant_params: dict) -> list[str]:
+    return [k for k, v in plant_params.items() if isinstance(v, str) and ":" in v]
+
+
+def run(plant: str, method: str, params: dict | None = None, *, box_points: int | None = None, save=None) -> dict:
+    """``pstudio design PLANT --method METHOD``: design, certify, optionally save.
+
+    Parameters
+    ----------
+    plant : str
+        Built-in name, generalized-plant file or ``module:function``.
+    method : str
+        A key of :data:`METHODS`.
+    params : dict, optional
+        Plant parameters and design options (:func:`split_params`); plant parameters
+        given as ranges ``"LO:HI"`` define a box (``robust-lmi``, ``pof-lmi``).
+    box_points : int, optional
+        ``robust-lmi``: grid points per box axis of the check of the gain (default 4;
+        0 = corners only).
+    save : path, optional
+        Write the controller there (:func:`save_design`).
+
+    Returns
+    -------
+    dict
+        :meth:`periodic.design.certificate.DesignResult.to_dict` plus ``plant`` (and
+        ``saved``); a robust design's grid check is ``details["box_check"]``.
+    """
+    from studio.plant_loader import load_plant
+
+    spec = _method(method)
+    options, plant_params = split_params(dict(params or {}))
+    if box_points is not None and spec.ranges != "polytope":
+        raise InvalidArgumentError("--box-points", "applies to --method robust-lmi only")
+    points = 4 if box_points is None else integer("points", box_points)
+    if points != 0 and points < 2:
+        raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {points}")
+    ranged = _ranged(plant_params)
+    if ranged and spec.ranges is None:
+        name = ranged[0]
+        raise InvalidArgumentError("--param", f"{name}={plant_params[name]}: ranges LO:HI apply to robust-lmi and pof-lmi only")
+    box = fixed = None
+    if spec.ranges == "polytope" or (spec.ranges == "models" and ranged):
+        centre, corners, ranges, fixed = robust_box(plant_params)
+        system = load_plant(plant, centre)
+        options["vertices"] = [load_plant(plant, corner) for corner in corners]
+        box = ranges if spec.ranges == "polytope" else None
+    else:
+        system = load_plant(plant, plant_params)
+    result = run_design(system, method, options)
+    if box is not None and points:
+        from lmi.design.box_check import check_box
+
+        check = check_box(lambda **p: load_plant(plant, p), box, result.controller["K"], points=points, fixed=fixed)
+        result = dataclasses.replace(result, box_check=check)
+    doc = result.to_dict()
+    doc["plant"] = plant
+    if save:
+        doc["saved"] = str(save_design(result, save, plant, plant_params))
+    return doc
+
+
+def print_result(r: dict) -> None:
+    """Human summary of a ``design`` document."""
+    cl = r["closed_loop"]
+    print(f"method {r['method']} ({r['solver']['name']}), {r['solver']['time_s']:.3f} s, status {r['solver']['status']}")
+    ol = r["h2_open_loop"]
+    print(f"H2 open loop   {'unstable' if ol is None else format(ol, '.10g')}")
+    print(f"H2 closed loop {r['h2_closed_loop']:.10g}  (certified; design objective {r['objective']})")
+    print(f"closed-loop spectral radius {cl['spectral_radius']:.10g} -> {'stable' if cl['stable'] else 'UNSTABLE'}")
+    hi = r.get("hinf_closed_loop")
+    if hi:
+        bound = "" if hi["gamma_lmi"] is None else f"; LMI gamma {hi['gamma_lmi']:.10g}"
+        print(f"H-inf closed loop {hi['norm']:.10g}  (certified bracket [{hi['lower']:.10g}, {hi['upper']:.10g}]{bound})")
+    details = r["details"]
+    for row in details.get("vertices", []):
+        print(
+            f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
+            f"spectral radius {row['spectral_radius']:.6g}"
+        )
+    cv = details.get("control_variance")
+    if cv:
+        kind = "max over steps" if cv["per_step"] else "mean over the period"
+        value = max(cv["certified_per_step"]) if cv["per_step"] else cv["certified_mean"]
+        print(f"control variance ({kind}) {value:.8g} <= bound {cv['bound']:.8g}{' (active)' if cv['active'] else ''}")
+    sd = details.get("sampled_data")
+    if sd:
+        line = f"sampled-data design, N = {sd['steps']} samples per period"
+        if sd.get("excess_over_continuous") is not None:
+            line += f"; continuous optimum (PRDE) {sd['continuous_optimum']:.10g}, excess {100 * sd['excess_over_continuous']:+.3f} %"
+        print(line)
+    box = details.get("box_check")
+    if box:
+        w = box["worst"]
+        print(
+            f"box grid ({box['points']} points): {'all stable' if box['stable'] else 'UNSTABLE somewhere'}, "
+            f"max spectral radius {box['max_spectral_radius']:.6g}, worst H2 {w['h2']:.8g} at {w['point']}"
+        )
 
 
 def save_design(result: DesignResult, path: str | Path, plant_spec: str, params: dict) -> Path:

@@ -3,7 +3,10 @@
 :func:`run_lmi_design` dispatches
 
 ================ ======================================================================
-``lmi``          H2 state feedback, cyclic LMI: ``form=riccati`` (default; the periodic
+``lmi``          H2 state feedback by LMI: ``form=auto`` (default; the Riccati-inequality
+                 LMI on the partition of the period that is fastest at the solver's
+                 accuracy, :func:`lmi.design.selection.choose_state_feedback_formulation`,
+                 reported in ``solver.formulation``), ``form=riccati`` (the cyclic periodic
                  Riccati inequality, blocks n + m) or ``form=dual`` (the (X, Y, W) LMIs of
                  De Souza & Trofino) -- :func:`lmi.design.state_feedback.lmi_state_feedback`;
                  ``max_control_variance=v`` bounds the mean-square control (``per_step=true``:
@@ -24,12 +27,29 @@
                  (large plants), ``time_budget=s`` seconds
 ``robust-lmi``   H2 guaranteed cost over the polytope ``vertices=[plant_1, ...]`` (passed
                  by the caller) -- :func:`lmi.design.robust.robust_state_feedback`
+``hinf``         H-infinity state feedback by the cyclic periodic bounded-real LMIs:
+                 minimal gamma, or ``gamma=G`` to achieve G --
+                 :func:`lmi.design.hinf.hinf_state_feedback`; the closed-loop norm is
+                 certified by the proved bracket of
+                 :func:`periodic.analysis.hinf.discrete_hinf_norm` (``hinf_closed_loop``)
+``h2-hinf``      mixed H2/H-infinity: the H2 bound minimized subject to H-infinity
+                 <= ``gamma=G`` (required), one Lyapunov matrix for both (conservative) --
+                 :func:`lmi.design.hinf.mixed_h2_hinf_state_feedback`
 ================ ======================================================================
+
+``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``): every closed-loop Floquet multiplier
+(per period, the reported ``closed_loop.spectral_radius``) in ``|mu| <= r``, by a cyclic
+Lyapunov LMI on the loop scaled by r^(1/N) (:func:`lmi.formulations.hinf.multiplier_region_lmis`);
+for ``lmi`` it needs the (X, Y, W) form (``form=dual``, the default when
+``max_multiplier`` is given; :func:`lmi.design.hinf.h2_state_feedback_in_region`).
+``lmi-lifted`` does not take it: its Riccati-inequality LMI has no gain variables.
 
 Common options: ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``; ``steps=N`` samples per
 period for a continuous plant, which is designed on its exact sampled-data (ZOH) plant
 (:func:`lmi.design.sampled_data.sampled_data_plant`, default N = 28) so that every reported H2
-norm is the continuous-time (mean) H2 norm of the sampled-data loop.
+norm is the continuous-time (mean) H2 norm of the sampled-data loop.  The H-infinity norms
+of ``hinf``/``h2-hinf`` on a continuous plant are those of that discrete design model
+(``details["hinf_model"]``), not the L2 gain of the continuous loop.
 """
 
 from __future__ import annotations
@@ -38,22 +58,29 @@ from periodic.design.certificate import DesignResult
 from periodic.errors import InvalidArgumentError
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
+from lmi.errors import ProblemTooLargeError
 from lmi.design.constrained import control_variance_state_feedback
+from lmi.design.hinf import h2_state_feedback_in_region, hinf_state_feedback, mixed_h2_hinf_state_feedback
 from lmi.design.robust import robust_state_feedback
 from lmi.design.sampled_data import sampled_data_plant
 from lmi.backends.solvers import check_solver
 from lmi.design.state_feedback import lmi_state_feedback
 from lmi.design.static_output_feedback import multimodel_static_output_feedback
 
-__all__ = ["LMI_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
+__all__ = ["LMI_METHODS", "HINF_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
 
 #: method -> options it accepts (besides ``solver`` and ``steps``)
 LMI_METHODS = {
-    "lmi": {"form", "max_control_variance", "per_step"},
+    "lmi": {"form", "max_control_variance", "per_step", "max_multiplier"},
     "lmi-lifted": {"segments"},
     "pof-lmi": {"constant", "start", "max_iter", "vertices", "step_order", "time_budget"},
     "robust-lmi": {"vertices"},
+    "hinf": {"gamma", "max_multiplier"},
+    "h2-hinf": {"gamma", "max_multiplier"},
 }
+
+#: The H-infinity methods (their results carry ``hinf_closed_loop``).
+HINF_METHODS = ("hinf", "h2-hinf")
 
 DEFAULT_STEPS = 28
 
@@ -73,6 +100,19 @@ def _number(name: str, value) -> float:
         return float(value)
     except (TypeError, ValueError):
         raise InvalidArgumentError("--param", f"{name} must be a number, got {value!r}") from None
+
+
+def _positive(name: str, value) -> float:
+    """A positive finite number; the error names ``--param NAME``."""
+    try:
+        if isinstance(value, bool):
+            raise ValueError
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (v > 0 and v < float("inf")):
+        raise InvalidArgumentError(f"--param {name}", f"must be a positive number, got {value!r}")
+    return v
 
 
 def _boolean(name: str, value) -> bool:
@@ -109,6 +149,13 @@ def _continuous_reference(plant: ContinuousPeriodicSystem, h2: float) -> dict:
     return {"continuous_optimum": optimum, "excess_over_continuous": excess}
 
 
+#: The memory levers of :class:`lmi.errors.ProblemTooLargeError` (library arguments) as options.
+_MEMORY_HINT = (
+    "use smaller blocks (lmi-lifted: more segments, --param segments=S; pof-lmi: steps on "
+    "truncations, --param step_order=r) or a smaller plant"
+)
+
+
 def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignResult:
     """Run an LMI design method on a plant (see the module docstring).
 
@@ -117,7 +164,7 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     plant : DiscretePeriodicSystem or ContinuousPeriodicSystem
         Generalized plant.  For ``robust-lmi`` it is the nominal plant (its closed loop is
         the result's certificate).
-    method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi"}
+    method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi", "hinf", "h2-hinf"}
     options : dict
         ``--param`` design options (module docstring); ``vertices`` (a list of plants of
         the same kind as ``plant``) is required for ``robust-lmi`` and optional for
@@ -138,11 +185,25 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
         Unknown method or option, an option of another method, a method that does not
         apply to the plant (e.g. ``pof-lmi`` without measurements).
     NumericalError
-        Infeasible or inaccurate LMI, non-stabilizing or uncertified design.
+        Infeasible or inaccurate LMI, non-stabilizing or uncertified design; a
+        :class:`~lmi.errors.ProblemTooLargeError` names its levers as ``--param`` options.
     """
+    try:
+        return _run_lmi_design(plant, method, options)
+    except ProblemTooLargeError as exc:
+        raise exc.with_hint(_MEMORY_HINT) from None
+
+
+def _run_lmi_design(plant, method: str, options: dict | None = None) -> DesignResult:
+    """The dispatch of :func:`run_lmi_design`."""
     options = dict(options or {})
     if method not in LMI_METHODS:
         raise InvalidArgumentError("--method", f"unknown LMI method {method!r} (available: {', '.join(LMI_METHODS)})")
+    if method == "lmi-lifted" and "max_multiplier" in options:
+        raise InvalidArgumentError(
+            "--param", "max_multiplier=... needs gain variables, which the lifted Riccati-inequality LMI has not: "
+            "use --method lmi (form=dual), hinf or h2-hinf"
+        )
     allowed = LMI_METHODS[method] | {"solver", "steps"}
     unknown = sorted(set(options) - allowed)
     if unknown:
@@ -153,8 +214,30 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     if getattr(plant, "ncon", 0) == 0:
         raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
     continuous = isinstance(plant, ContinuousPeriodicSystem)
+    r = _positive("max_multiplier", options["max_multiplier"]) if "max_multiplier" in options else None
+    if method in HINF_METHODS:
+        # a continuous plant goes to the driver, which designs on its sampled-data model and says so
+        target = plant if continuous else _discrete(plant, steps)
+        extra = {"steps": DEFAULT_STEPS if steps is None else steps} if continuous else {}
+        if method == "hinf":
+            gamma = _positive("gamma", options["gamma"]) if "gamma" in options else None
+            result = hinf_state_feedback(target, gamma=gamma, max_multiplier=r, solver=solver, **extra)
+        else:
+            if "gamma" not in options:
+                raise InvalidArgumentError("--param", "h2-hinf needs gamma=G, the H-infinity bound (e.g. 1.2 x the hinf optimum)")
+            gamma = _positive("gamma", options["gamma"])
+            result = mixed_h2_hinf_state_feedback(target, gamma, max_multiplier=r, solver=solver, **extra)
+        if continuous:
+            _sampled_data_details(plant, result, result.closed_loop.period, method, options)
+        return result
     d = _discrete(plant, steps)
-    if method == "lmi" and "max_control_variance" in options:
+    if method == "lmi" and r is not None:
+        if "max_control_variance" in options or "per_step" in options:
+            raise InvalidArgumentError("--param", "max_multiplier=... cannot be combined with max_control_variance=...")
+        if options.get("form", "dual") != "dual":
+            raise InvalidArgumentError("--param", "max_multiplier=... needs form=dual (the (X, Y, W) LMIs)")
+        result = h2_state_feedback_in_region(d, r, solver=solver, method="lmi")
+    elif method == "lmi" and "max_control_variance" in options:
         if options.get("form", "dual") != "dual":
             raise InvalidArgumentError("--param", "max_control_variance=... needs form=dual (the (X, Y, W) LMIs)")
         result = control_variance_state_feedback(
@@ -164,7 +247,8 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     elif method == "lmi":
         if "per_step" in options:
             raise InvalidArgumentError("--param", "per_step=... applies with max_control_variance=... only")
-        result = lmi_state_feedback(d, form=str(options.get("form", "riccati")), solver=solver, method="lmi")
+        # no form named: the formulation is chosen from the problem's sizes (reported)
+        result = lmi_state_feedback(d, form=str(options.get("form", "auto")), solver=solver, method="lmi")
     elif method == "lmi-lifted":
         segments = _integer("segments", options.get("segments", 1))
         result = lmi_state_feedback(d, form="riccati", segments=segments, solver=solver, method="lmi-lifted")
@@ -195,16 +279,20 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
             raise InvalidArgumentError("vertices", "must all be continuous or all discrete, like the plant")
         result = robust_state_feedback([_discrete(v, steps) for v in vertices], nominal=d, solver=solver)
     if continuous:
-        N = d.period
-        result.details["sampled_data"] = {
-            "steps": N,
-            "sample_time": plant.period / N,
-            "compared": (
-                "continuous-time H2 norm (mean convention) of the sampled-data loop: continuous plant, "
-                "zero-order hold, state/measurement sampled at t_k = kT/N; the discrete design plant "
-                "carries the exact intersample weights (Van Loan), so its discrete (sum) H2 norm is that value"
-            ),
-        }
-        if method in ("lmi", "lmi-lifted") and "max_control_variance" not in options:
-            result.details["sampled_data"].update(_continuous_reference(plant, result.h2_closed_loop))
+        _sampled_data_details(plant, result, d.period, method, options)
     return result
+
+
+def _sampled_data_details(plant, result, N: int, method: str, options: dict) -> None:
+    """``details["sampled_data"]`` of a design of a continuous plant on its sampled-data model."""
+    result.details["sampled_data"] = {
+        "steps": N,
+        "sample_time": plant.period / N,
+        "compared": (
+            "continuous-time H2 norm (mean convention) of the sampled-data loop: continuous plant, "
+            "zero-order hold, state/measurement sampled at t_k = kT/N; the discrete design plant "
+            "carries the exact intersample weights (Van Loan), so its discrete (sum) H2 norm is that value"
+        ),
+    }
+    if method in ("lmi", "lmi-lifted") and not {"max_control_variance", "max_multiplier"} & set(options):
+        result.details["sampled_data"].update(_continuous_reference(plant, result.h2_closed_loop))

@@ -8,7 +8,9 @@ same paper with the white-noise responses of its Figs 2-3.  Section 3 is the Bo1
 active-twist individual-blade-control workflow of Brillante et al. 2015, 2016
 (:mod:`studio.workflows.bo105.workflow`).  Section 4 designs the rotor blade by LMI: the sampled-data
 LMI converging to the continuous Riccati optimum, and a robust gain over a mass/damping
-box checked on a grid (:mod:`studio.workflows.lmi_report`).
+box checked on a grid (:mod:`studio.workflows.lmi_report`).  Section 5 is an open-loop
+sweep: the Ince--Strutt stability chart of the undamped Mathieu equation (McLachlan
+1947), checked point by point against its transition curves.
 """
 
 from __future__ import annotations
@@ -19,7 +21,11 @@ from typing import TextIO
 
 import numpy as np
 
-__all__ = ["run_demo", "match_exponents"]
+__all__ = ["run_demo", "match_exponents", "MATHIEU_GRID"]
+
+#: The demo's Ince--Strutt grid (``pstudio sweep mathieu --param damping=0 --open-loop``):
+#: modest, so that the section runs in seconds; the first two tongues are in range.
+MATHIEU_GRID = ("q=0:1:21", "a=-0.5:4.5:26")
 
 
 def match_exponents(ours: np.ndarray, published: list[complex], period: float) -> list[tuple[complex, complex]]:
@@ -190,8 +196,10 @@ def _rotor_blade_design_section(out: Path, log: TextIO) -> list[str]:
     ]
     steps, periods = 200, 25
     w = slice(0, plant.n_disturbances)
-    open_loop = ContinuousPeriodicSystem(plant.A, lambda t: plant.B(t)[..., w], period=T)
-    closed = ContinuousPeriodicSystem(design.closed_loop.A, design.closed_loop.B, period=T)
+    open_loop = ContinuousPeriodicSystem(plant.A, lambda t: plant.B(t)[..., w], period=T, breakpoints=plant.breakpoints)
+    closed = ContinuousPeriodicSystem(
+        design.closed_loop.A, design.closed_loop.B, period=T, breakpoints=design.closed_loop.breakpoints
+    )
     draws = np.random.default_rng(2018).standard_normal((steps * periods, plant.n_states))
     t, x_ol = white_noise_response_continuous(open_loop, steps=steps, periods=periods, intensity=100 * np.eye(6), draws=draws)
     _, x_cl = white_noise_response_continuous(closed, steps=steps, periods=periods, intensity=100 * np.eye(6), draws=draws)
@@ -209,6 +217,54 @@ def _rotor_blade_design_section(out: Path, log: TextIO) -> list[str]:
     mu_cl = floquet(design.closed_loop).multipliers
     lines += [f"Closed-loop multipliers: max |mu| = {np.max(np.abs(mu_cl)):.6f}.", ""]
     return lines
+
+
+def _mathieu_section(out: Path, log: TextIO) -> list[str]:
+    """Section 5: the open-loop Ince--Strutt chart of the undamped Mathieu equation.
+
+    The sweep machinery of ``pstudio sweep --open-loop`` (chunks in a temporary folder;
+    only the chart is kept), the classic transition curves on top, and the share of grid
+    points whose class (bounded / growing) agrees with the curves
+    (:func:`robustness.ince_strutt.unstable_by_chart`).
+    """
+    import tempfile
+
+    from robustness.ince_strutt import unstable_by_chart
+    from robustness.plots import plot_stability_region
+    from robustness.sweep import SweepSpec, run_sweep
+    from studio.commands.sweep import parse_grid, reference_curves
+
+    print(f"[demo] Mathieu open-loop sweep {' '.join(MATHIEU_GRID)}", file=log)
+    grid = parse_grid(MATHIEU_GRID)
+    fixed = {"damping": 0.0}
+    spec = SweepSpec("plants.mathieu:system", grid.names, None, fixed=tuple(fixed.items()), label="mathieu")
+    with tempfile.TemporaryDirectory(prefix="pstudio-demo-mathieu-") as tmp:
+        result = run_sweep(spec, grid, tmp, chunk_size=32, progress=False)
+    ds = result.dataset
+    curves, legend = reference_curves(spec.plant, fixed, grid)
+    figure = plot_stability_region(ds, out / "mathieu_ince_strutt.png", curves, curve_legend=legend)
+    q, a = ds["q"].values[:, None], ds["a"].values[None, :]
+    growing = ds["stability"].values == 2
+    agree = float(np.mean(growing == unstable_by_chart(a, q)))
+    gamma = ds["spectral_radius"].values
+    return [
+        "## 5. Mathieu equation: the Ince-Strutt chart (open-loop sweep)",
+        "",
+        "x'' + (a - 2q cos 2t) x = 0, period pi (McLachlan 1947): the plant's own Floquet multipliers over "
+        f"a {grid.shape[0]} x {grid.shape[1]} grid of (q, a), computed by the sweep machinery in "
+        f"{result.elapsed_s:.1f} s ({result.executor}); the same as "
+        f"`pstudio sweep mathieu --param damping=0 --grid {MATHIEU_GRID[0]} --grid {MATHIEU_GRID[1]} --open-loop`. "
+        "Without damping the monodromy has determinant one, so a point is either marginal (multipliers on the "
+        f"unit circle, |gamma - 1| <= {spec.stability_tolerance:.0e}; measured max |gamma - 1| there "
+        f"{float(np.max(np.abs(gamma[~growing] - 1))):.1e}) or unstable (a real pair mu, 1/mu).",
+        "",
+        f"The dashed curves are the characteristic values a_r(q), b_r(q) of the Mathieu functions "
+        f"(scipy.special), on which a solution of period pi or 2 pi exists: {100 * agree:.1f} % of the grid "
+        "points are classified as the curves predict (unstable below a_0 and inside the tongues b_r < a < a_r).",
+        "",
+        f"![Ince-Strutt chart]({figure.name})",
+        "",
+    ]
 
 
 def run_demo(out_dir: str | Path = "report", progress: TextIO | None = None, *, quick: bool = False) -> Path:
@@ -231,6 +287,7 @@ def run_demo(out_dir: str | Path = "report", progress: TextIO | None = None, *, 
     from studio.workflows.lmi_report import lmi_report_section
 
     lines += lmi_report_section(out, log, quick=quick)
+    lines += _mathieu_section(out, log)
     lines += [f"_Generated by `pstudio demo` in {time.perf_counter() - t0:.1f} s._", ""]
     path = out / "README.md"
     path.write_text("\n".join(lines))

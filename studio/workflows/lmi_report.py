@@ -147,8 +147,8 @@ def lmi_report_section(out: Path, log: TextIO, *, quick: bool = False) -> list[s
     ]
     corners = [(a, b) for a in BOX["alpha"] for b in BOX["beta"]]
     lines += [
-        f"| ({a}, {b}) | {row['h2_certified']:.6f} | {row['h2_guaranteed']:.6f} | {row['spectral_radius']:.4f} |"
-        for (a, b), row in zip(corners, robust.details["vertices"])
+        f"| ({a}, {b}) | {v.h2_certified:.6f} | {v.h2_guaranteed:.6f} | {v.spectral_radius:.4f} |"
+        for (a, b), v in zip(corners, robust.vertices)
     ]
     lines += ["", f"Both gains on a {points} x {points} grid of the box:", ""]
     lines += ["| gain | stable on the grid | max spectral radius | worst H2 (where) | H2 at the centre |", "|---|---|---|---|---|"]
@@ -174,7 +174,7 @@ def lmi_report_section(out: Path, log: TextIO, *, quick: bool = False) -> list[s
         "| design | mean-square control | H2 (certified) |",
         "|---|---|---|",
         f"| H2 optimal (Riccati) | {v0:.6g} | {h2_free:.6f} |",
-        f"| variance-bounded LMI ({t_var:.0f} s) | {bounded.details['control_variance']['certified_mean']:.6g} "
+        f"| variance-bounded LMI ({t_var:.0f} s) | {bounded.control_variance.certified_mean:.6g} "
         f"(bound {0.5 * v0:.6g}) | {bounded.h2_closed_loop:.6f} |",
         "",
     ]

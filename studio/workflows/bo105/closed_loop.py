@@ -42,7 +42,9 @@ __all__ = [
     "StaticGainController",
     "DynamicController",
     "ClosedLoopResult",
+    "initial_filter_window",
     "simulate_closed_loop",
+    "simulate_closed_loops",
     "hub_harmonics",
 ]
 
@@ -111,68 +113,138 @@ class ClosedLoopResult:
         return self.diverged_at is None
 
 
+def initial_filter_window(trim_result, length: int) -> np.ndarray:
+    r"""The filter window before controller step 0: the trimmed orbit the rotor flew before psi = 0.
+
+    Returns ``hist`` of shape (``length``, blades, 6) with ``hist[lag]`` blade b's six sensors
+    of the trimmed orbit at controller step :math:`-(\text{lag} + 1)`, i.e. simulation sample
+    :math:`-5(\text{lag} + 1) + 35b \pmod{140}` (blade b is blade 0 a quarter revolution
+    later).  :func:`simulate_closed_loop` shifts the window before it stores the sample of
+    step 0, so the band-passed signal of the first revolution is exactly the steady
+    band-passed baseline (the rotor has been flying trimmed before the loop is closed).
+    """
+    rotor = trim_result.rotor
+    nb = rotor.n_blades
+    base = np.asarray(trim_result.blade_outputs)[:, : len(MEASUREMENTS)]
+    hist = np.zeros((int(length), nb, len(MEASUREMENTS)))  # hist[0] = newest
+    for lag in range(int(length)):
+        for b in range(nb):
+            s = (-((lag + 1) * DECIMATION) + (SIM_STEPS // nb) * b) % SIM_STEPS
+            hist[lag, b] = base[s]
+    return hist
+
+
 def simulate_closed_loop(
     trim_result, controller=None, revolutions: int = 30, *, aero: str | None = None, max_voltage: float = 5000.0
 ) -> ClosedLoopResult:
     """March the nonlinear rotor from its trim with ``controller`` (None = open loop); module docstring.
 
     The run stops (``diverged_at`` = controller step) when a voltage exceeds ``max_voltage``
-    or the state stops being finite: a closed loop that is unstable on this model.
+    or the state stops being finite: a closed loop that is unstable on this model.  One
+    controller of :func:`simulate_closed_loops`.
+    """
+    return simulate_closed_loops(trim_result, [controller], revolutions, aero=aero, max_voltage=max_voltage)[0]
+
+
+def simulate_closed_loops(
+    trim_result, controllers, revolutions: int = 30, *, aero: str | None = None, max_voltage: float = 5000.0
+) -> list:
+    """:func:`simulate_closed_loop` of several controllers at once (one rotor copy each).
+
+    The rotors are marched together as one batch of ``plants.bo105``'s right-hand side (its
+    leading axes are batch axes), which costs little more than one run; the copies do not
+    interact.  A copy whose voltage exceeds ``max_voltage`` (or whose state stops being finite)
+    is stopped there (``diverged_at``) and the others go on.
+
+    Parameters
+    ----------
+    trim_result : plants.bo105.TrimResult
+        Trim at 140 samples per revolution.
+    controllers : sequence
+        ``StaticGainController``, ``DynamicController`` (or anything with ``reset()`` and
+        ``step(j, y) -> (blades,)`` volts), or None for the open loop.
+    revolutions : int
+    aero : str, optional
+        Aerodynamic model of the run (default: that of the trim).
+    max_voltage : float
+
+    Returns
+    -------
+    list of ClosedLoopResult
+        One per controller, in order.
     """
     tr = trim_result
     rotor = tr.rotor
     aero = tr.aero if aero is None else aero
     if tr.steps_per_rev != SIM_STEPS:
         raise ValueError(f"the trim must use {SIM_STEPS} steps per revolution, got {tr.steps_per_rev}")
+    controllers = list(controllers)
+    m = len(controllers)
+    if m == 0:
+        return []
     nb = rotor.n_blades
+    p = len(MEASUREMENTS)
     dyn = _bo105._Dynamics(_bo105._model(rotor), tr.operating_point, aero, nb)
-    x = np.array(tr.initial_state, dtype=float)
+    x0 = np.array(tr.initial_state, dtype=float)
     if aero == "validation" and tr.aero != "validation":
-        x = _bo105._validation_start(rotor, tr.operating_point, tr.controls, x.reshape(nb, -1))
+        x0 = _bo105._validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(nb, -1))
     elif aero != "validation":
-        x = x[: 8 * nb]
+        x0 = x0[: 8 * nb]
+    x = np.tile(x0, (m, 1))
     dt = 2.0 * np.pi / (rotor.omega * SIM_STEPS)
     taps = sensor_filter().taps
     L = taps.size
-    # filter history: the trimmed orbit sampled at 28/rev before psi = 0 (blade b a quarter rev ahead)
-    base = np.asarray(tr.blade_outputs)[:, : len(MEASUREMENTS)]
-    hist = np.zeros((L, nb, len(MEASUREMENTS)))  # hist[0] = newest
-    for lag in range(L):
-        for b in range(nb):
-            s = (-(lag * DECIMATION) + (SIM_STEPS // nb) * b) % SIM_STEPS
-            hist[lag, b] = base[s]
-    if controller is not None:
-        controller.reset()
-    steps = revolutions * CONTROL_STEPS
-    ys, Vs, meas = [], [], []
-    volt = np.zeros(nb)
-    diverged = None
+    # filter window (hist[:, 0] = newest): the trimmed orbit before psi = 0, see initial_filter_window
+    hist = np.tile(initial_filter_window(tr, L)[None], (m, 1, 1, 1))
+    for c in controllers:
+        if c is not None:
+            c.reset()
+    steps = int(revolutions) * CONTROL_STEPS
+    n_out = len(_bo105.OUTPUTS)
+    ys = np.zeros((steps * DECIMATION, m, nb, n_out))
+    Vs = np.zeros((steps * DECIMATION, m, nb))
+    meas = np.zeros((steps, m, nb, p))
+    volt = np.zeros((m, nb))
+    diverged = [None] * m
+    length = [steps] * m  # controller steps recorded per copy
+    active = np.ones(m, dtype=bool)
     for j in range(steps):
         t0 = j * DECIMATION * dt
         # sensors at the start of the hold interval (outputs do not depend on the voltage, D = 0)
         _, y0 = dyn(t0, x, volt, tr.controls)
-        hist = np.roll(hist, 1, axis=0)
-        hist[0] = y0[:, : len(MEASUREMENTS)]
-        yf = np.tensordot(taps, hist, axes=(0, 0))
-        meas.append(yf)
-        if controller is not None:
-            volt = np.asarray(controller.step(j, yf), dtype=float).reshape(nb)
-        if not (np.all(np.isfinite(volt)) and np.max(np.abs(volt)) <= max_voltage):
-            diverged = j
+        hist = np.roll(hist, 1, axis=1)
+        hist[:, 0] = y0[..., :p]
+        yf = np.tensordot(taps, hist, axes=(0, 1))  # (m, blades, 6)
+        meas[j] = yf
+        for i, c in enumerate(controllers):
+            if not active[i]:
+                continue
+            v = np.zeros(nb) if c is None else np.asarray(c.step(j, yf[i]), dtype=float).reshape(nb)
+            if not (np.all(np.isfinite(v)) and np.max(np.abs(v)) <= max_voltage):
+                diverged[i], length[i], active[i] = j, j, False
+                v = np.zeros(nb)
+                x[i] = x0  # parked on the trim: no overflow in the batch
+            volt[i] = v
+        if not active.any():
             break
         with np.errstate(all="ignore"):
             for i in range(DECIMATION):
                 x, y = _bo105._sample(dyn, t0 + i * dt, x, volt, tr.controls, dt, tr.substeps)
-                ys.append(y)
-                Vs.append(volt.copy())
-        if not np.all(np.isfinite(x)):
-            diverged = j
-            break
-    y = np.stack(ys)
-    V = np.stack(Vs)
-    psi = 2.0 * np.pi * np.arange(y.shape[0]) / SIM_STEPS
-    hub = _bo105.hub_loads(y[..., 0], y[..., 6], psi, root_offset=rotor.root_offset)
-    return ClosedLoopResult(psi, hub, y, V, np.stack(meas), aero, diverged)
+                ys[j * DECIMATION + i] = y
+                Vs[j * DECIMATION + i] = volt
+        bad = active & ~np.all(np.isfinite(x), axis=1)
+        for i in np.flatnonzero(bad):
+            diverged[i], length[i], active[i] = j, j + 1, False
+            x[i], volt[i] = x0, 0.0
+    out = []
+    for i in range(m):
+        n = length[i] * DECIMATION
+        y, V = ys[:n, i], Vs[:n, i]
+        psi = 2.0 * np.pi * np.arange(n) / SIM_STEPS
+        hub = _bo105.hub_loads(y[..., 0], y[..., 6], psi, root_offset=rotor.root_offset)
+        n_meas = steps if diverged[i] is None else diverged[i] + 1  # the stopping step was measured
+        out.append(ClosedLoopResult(psi, hub, y, V, meas[:n_meas, i], aero, diverged[i]))
+    return out
 
 
 def hub_harmonics(result: ClosedLoopResult, orders=(4, 8, 12), last_revolutions: int = 10) -> np.ndarray:

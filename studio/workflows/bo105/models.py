@@ -51,24 +51,36 @@ controller implementation and of the design model.
 
 Generalized plant (Brillante et al. 2016, eq. 3.8, Fig. 3.3)
 ----------------------------------------------
-States ``[x_G, x_d, x_p]``; inputs ``[w_d (4), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
+States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
 
 * ``G`` -- the band-passed blade model, voltage -> the six band-passed measurements;
 * ``W_dist`` -- the baseline 3/rev and 4/rev content of every measurement as an output
-  disturbance: per harmonic h, a random complex amplitude :math:`a_h` (two states, the cosine
-  and sine coefficients, first-order Gauss-Markov with pole ``r_dist``), and
-  :math:`d_{i,k} = \operatorname{Re}(c_{h,i}\,a_h\,e^{2\pi i h k/N})` with :math:`c_{h,i}` the
-  baseline harmonic of measurement i (so each measurement has the baseline's amplitude and
-  the channels keep the baseline's relative phases);  with unit stationary variance of
-  :math:`a`, the mean square of :math:`d_i` is the baseline's :math:`|c_{h,i}|^2/2` (the
-  shaping filter of Brillante et al. 2016, Fig. 3.4 has its peaks at 3/rev and 4/rev);
+  disturbance, one shaping filter per measurement (Brillante et al. 2016, Fig. 3.4: each
+  measurement's baseline shaped by its own filter, peaks at 3/rev and 4/rev): per
+  measurement i and harmonic h an independent random complex amplitude :math:`a_{h,i}` (two
+  states, the cosine and sine coefficients, first-order Gauss-Markov) and
+  :math:`d_{i,k} = \operatorname{Re}(c_{h,i}\,a_{h,i}\,e^{2\pi i h k/N})` with :math:`c_{h,i}`
+  the baseline harmonic of measurement i of the model the plant is built for (its own
+  baseline: design or validation); with unit stationary variance of :math:`a`, the mean
+  square of :math:`d_i` is the baseline's :math:`|c_{h,i}|^2/2`.  The 24 filter states have
+  distinct poles (``r_dist`` lowered by ``CHANNEL_SPLIT`` per filter and by ``POLE_SPLIT``
+  between cosine and sine), so every multiplier of the weights is simple.  Because the
+  amplitudes are independent, the estimator and the gains are not locked to one sensor-to-
+  sensor phase pattern.  ``disturbance="coherent"`` is the model used before: one amplitude
+  per harmonic shared by all six measurements (4 states), which encodes the design
+  baseline's relative phases between the sensors;
 * sensor noise -- white, 0.1 (N or m/s^2) on every measurement (Brillante et al. 2016, Sec. 3.1);
 * ``W_perf`` -- the 3/rev and 4/rev harmonics of the root shear :math:`F_z` (model response +
   disturbance, i.e. what the blade really feels): its cosine and sine coefficients,
   demodulated and averaged with forgetting factor ``r_perf``
   (:math:`\xi_{k+1} = r\xi_k + 2(1-r)[\cos, -\sin](h\psi_k) F_{z,k}`), weighted by
-  ``perf_weights`` (N^-1) -- the resonant weight of Brillante et al. 2016, Figs 3.5/3.6 written in harmonic
-  coordinates;
+  ``perf_weights`` -- the resonant weight of Brillante et al. 2016, Figs 3.5/3.6 written in
+  harmonic coordinates.  With ``normalized=True`` (default) the weight of harmonic h is
+  ``perf_weights[h] / |c_{h,F_z}|``, the coefficient divided by its own baseline amplitude
+  (dimensionless: 1 = the uncontrolled blade), so equal weights weigh the 4/rev root shear --
+  which builds the 4/rev hub force -- as much as the 3/rev one, twenty times larger in
+  newtons, which builds the 4/rev hub moments; with ``normalized=False`` the weights are in
+  N^-1 on the coefficients in newtons (the model used before);
 * ``z_u = sqrt(R) u`` -- the control weight (Brillante et al. 2016, eq. 3.12; R in V^-2).
 
 The harmonic (demodulated) coordinates are an exact periodic change of variables of the
@@ -122,6 +134,8 @@ MEASUREMENTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5")
 HARMONICS = (3, 4)
 VOLT_SCALE = 10.0
 POLE_SPLIT = 0.004
+CHANNEL_SPLIT = 0.0003  # pole step between the per-measurement filters (12 x 0.0003 < POLE_SPLIT)
+DISTURBANCE_MODELS = ("per-measurement", "coherent")
 
 
 def sensor_filter(period: int = CONTROL_STEPS) -> HarmonicBandpass:
@@ -258,13 +272,37 @@ def bandpassed_model(G: DiscretePeriodicSystem, taps) -> DiscretePeriodicSystem:
 
 @dataclass(frozen=True)
 class PlantWeights:
-    """Design weights of the generalized plant (module docstring); units N, m/s^2, V."""
+    """Design weights of the generalized plant (module docstring); units N, m/s^2, V.
+
+    Attributes
+    ----------
+    control_weight : float
+        R, V^-2 (``z_u = sqrt(R) V``).
+    perf_weights : tuple of float
+        Weights of the 3/rev and 4/rev F_z coefficients: relative weights on the normalized
+        coefficients (``normalized=True``) or N^-1 (``normalized=False``).
+    r_dist, r_perf : float
+        Pole of the disturbance filters and forgetting factor of the performance weight.
+    noise : float
+        Sensor noise (N or m/s^2) on every measurement.
+    disturbance : {"per-measurement", "coherent"}
+        One shaping filter per measurement (default) or one amplitude per harmonic shared by
+        all measurements (the model before issue 12).
+    normalized : bool
+        Divide each performance coefficient by its baseline amplitude.
+    """
 
     control_weight: float = 1e-3  # R, V^-2
-    perf_weights: tuple = (1.0, 1.0)  # on the 3/rev and 4/rev F_z coefficients, N^-1
+    perf_weights: tuple = (1.0, 1.0)
     r_dist: float = 0.98
     r_perf: float = 0.95
     noise: float = 0.1
+    disturbance: str = "per-measurement"
+    normalized: bool = True
+
+    def __post_init__(self):
+        if self.disturbance not in DISTURBANCE_MODELS:
+            raise ValueError(f"disturbance must be one of {DISTURBANCE_MODELS}, got {self.disturbance!r}")
 
 
 @dataclass(frozen=True)
@@ -298,8 +336,48 @@ def baseline_harmonics(trim_result) -> np.ndarray:
     return harmonic_coefficients(base, CONTROL_STEPS, HARMONICS)
 
 
+def _disturbance_filters(cs: np.ndarray, weights: PlantWeights, N: int):
+    """Poles (nd,) and output map Cd (N, 6, nd) of W_dist in scaled units (module docstring)."""
+    p = cs.shape[1]
+    k = np.arange(N)
+    if weights.disturbance == "coherent":
+        blocks = [(j, h, None) for j, h in enumerate(HARMONICS)]
+    else:
+        blocks = [(j, h, i) for j, h in enumerate(HARMONICS) for i in range(p)]
+    nd = 2 * len(blocks)
+    rd = np.empty(nd)
+    Cd = np.zeros((N, p, nd))
+    for q, (j, h, i) in enumerate(blocks):
+        split = 0.0 if weights.disturbance == "coherent" else CHANNEL_SPLIT * q
+        rd[2 * q], rd[2 * q + 1] = weights.r_dist - split, weights.r_dist - split - POLE_SPLIT
+        rot = np.exp(2j * np.pi * h * k / N)
+        if i is None:
+            e = rot[:, None] * cs[j][None, :]
+            Cd[:, :, 2 * q], Cd[:, :, 2 * q + 1] = e.real, -e.imag
+        else:
+            e = rot * cs[j, i]
+            Cd[:, i, 2 * q], Cd[:, i, 2 * q + 1] = e.real, -e.imag
+    return rd, Cd
+
+
 def generalized_plant(G: DiscretePeriodicSystem, coefficients, weights: PlantWeights = PlantWeights()) -> GeneralizedPlant:
-    """Assemble Brillante et al. 2016, eq. 3.8 around the band-passed blade model ``G`` (module docstring)."""
+    """Assemble Brillante et al. 2016, eq. 3.8 around the band-passed blade model ``G`` (module docstring).
+
+    Parameters
+    ----------
+    G : DiscretePeriodicSystem
+        The band-passed blade model (voltage -> six band-passed measurements, N = 28).
+    coefficients : array_like, complex, shape (2, 6)
+        3/rev and 4/rev baseline coefficients of the six measurements
+        (:func:`baseline_harmonics` of the trim the plant is built for: they shape the
+        disturbance filters and normalize the performance weights).
+    weights : PlantWeights
+
+    Returns
+    -------
+    GeneralizedPlant
+        Inputs ``[w_d (24 or 4), w_n (6), u]``, outputs ``[z_p (4), z_u, y (6)]``.
+    """
     coef = np.asarray(coefficients)
     N, n = G.period, G.n_states
     p = len(MEASUREMENTS)
@@ -309,21 +387,21 @@ def generalized_plant(G: DiscretePeriodicSystem, coefficients, weights: PlantWei
     cs = coef / y_scale[None, :]
     GA, GB, GC = G.A, G.B * u_scale, G.C / y_scale[None, :, None]
     fz_scale = y_scale[0]
-    nd, npf = 2 * len(HARMONICS), 2 * len(HARMONICS)
-    rd = np.repeat([weights.r_dist], nd) - POLE_SPLIT * np.tile([0.0, 1.0], len(HARMONICS))
+    rd, Cd = _disturbance_filters(cs, weights, N)
+    nd = rd.size
+    npf = 2 * len(HARMONICS)
     rp = np.repeat([weights.r_perf], npf) - POLE_SPLIT * np.tile([0.0, 1.0], len(HARMONICS))
     Ad, Bd = np.diag(rd), np.diag(np.sqrt(1.0 - rd**2))
-    Cd = np.zeros((N, p, nd))
     Bp = np.zeros((N, npf))
     for j, h in enumerate(HARMONICS):
-        rot = np.exp(2j * np.pi * h * k / N)
-        e = rot[:, None] * cs[j][None, :]
-        Cd[:, :, 2 * j], Cd[:, :, 2 * j + 1] = e.real, -e.imag
         Bp[:, 2 * j] = 2.0 * (1.0 - rp[2 * j]) * np.cos(2 * np.pi * h * k / N)
         Bp[:, 2 * j + 1] = -2.0 * (1.0 - rp[2 * j + 1]) * np.sin(2 * np.pi * h * k / N)
     Ap = np.diag(rp)
     # the perf states hold F_z coefficients in N: F_z (scaled) * fz_scale
-    Cz = np.diag(np.repeat(np.asarray(weights.perf_weights, dtype=float), 2))
+    w = np.asarray(weights.perf_weights, dtype=float)
+    if weights.normalized:
+        w = w / np.abs(coef[:, 0])
+    Cz = np.diag(np.repeat(w, 2))
     nw = nd + p
     nx = n + nd + npf
     nz = npf + 1

@@ -1,0 +1,121 @@
+"""Configuration of the Bo105 workflow: record lengths, design weights and the tuning grid.
+
+The steps these numbers configure are those of Brillante et al. 2016, Secs 3-4 (see
+:mod:`studio.workflows.bo105.workflow`).  :meth:`WorkflowConfig.quick_mode` shortens every
+record (tests and the notebook); the default configuration is the demo's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from periodic.validation import boolean
+
+from studio.workflows.bo105 import models as bm
+
+__all__ = ["WorkflowConfig"]
+
+
+@dataclass(frozen=True)
+class WorkflowConfig:
+    """Record lengths, weights and tuning grid of the Bo105 workflow.
+
+    Attributes
+    ----------
+    identification_revolutions, validation_identification_revolutions : int
+        Length of the identification record on the design and on the validation model.
+    closed_loop_revolutions : int
+        Length of every closed-loop run of the nonlinear rotor; at least 100 for a divergence
+        test (:mod:`studio.workflows.bo105.divergence`; a shorter run is reported "not tested
+        for 100 revolutions").
+    harmonic_revolutions : int
+        The last revolutions of a closed-loop run over which hub-load harmonics and the peak
+        voltage are taken.
+    divergence_fit_revolutions : int
+        The last revolutions over which the growth per revolution is fitted.
+    max_voltage : float
+        A nonlinear run is stopped (and its loop reported unstable) above this voltage, V.
+    check_step : bool
+        Linearize the rotor with a second difference step too (the step-size check; the
+        tolerance of every exact-loop verdict).
+    fade_in : int
+        Revolutions over which a controller's output is ramped from 0 to 1.
+    seed : int
+        Seed of the design-model excitation (the validation model uses ``seed + 1``).
+    R_grid : tuple of float
+        Control weights R (V^-2) the H2 design is tuned over
+        (:func:`studio.workflows.bo105.designs.tune`, on the exact linearizations).
+    R_pof_grid : tuple of float
+        The same for the static output feedback (tried in this order, each started from the
+        previous gain); the LMI design uses the R kept for it.
+    robust_margin : float
+        Largest closed-loop spectral radius, on the exact linearization of either aerodynamic
+        model, of an admissible R.
+    voltage_limit : float
+        Largest voltage (V) of the linear periodic response of an admissible R.
+    pof_max_iter : int
+        Iterations of the periodic output-feedback gradient method.
+    validation_order : int
+        Order of the validation-level identified model.
+    weights : PlantWeights
+        Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`).
+    lmi : bool
+        Whether the multi-model LMI design is run.
+    lmi_order, lmi_max_iter : int
+        State order of the truncations the LMI steps are posed on, and the most steps.
+    lmi_time_budget : float
+        Seconds after which no further LMI step is started.
+    quick : bool
+        True for :meth:`quick_mode` (the report says so).
+    """
+
+    identification_revolutions: int = 16
+    validation_identification_revolutions: int = 16
+    closed_loop_revolutions: int = 100
+    harmonic_revolutions: int = 10
+    divergence_fit_revolutions: int = 40
+    max_voltage: float = 5000.0
+    check_step: bool = True
+    fade_in: int = 2
+    seed: int = 2016
+    R_grid: tuple = (1e-5, 3e-5, 1e-4)
+    R_pof_grid: tuple = (1e-4, 1e-6)
+    robust_margin: float = 0.95
+    voltage_limit: float = 80.0
+    pof_max_iter: int = 500
+    validation_order: int = 8
+    weights: bm.PlantWeights = field(default_factory=bm.PlantWeights)
+    lmi: bool = True
+    lmi_order: int = 10
+    lmi_max_iter: int = 5
+    lmi_time_budget: float = 90.0
+    quick: bool = False
+
+    @classmethod
+    def quick_mode(cls) -> "WorkflowConfig":
+        """Short records for tests and the notebook (minutes -> seconds); same steps."""
+        return cls(
+            identification_revolutions=8,
+            validation_identification_revolutions=8,
+            closed_loop_revolutions=12,
+            harmonic_revolutions=4,
+            divergence_fit_revolutions=8,
+            check_step=False,
+            fade_in=1,
+            R_grid=(3e-5,),
+            R_pof_grid=(1e-4,),
+            pof_max_iter=8,
+            lmi_max_iter=1,
+            quick=True,
+        )
+
+    @classmethod
+    def for_mode(cls, quick: bool) -> "WorkflowConfig":
+        """:meth:`quick_mode` when ``quick`` is true, else the full (demo) configuration.
+
+        Raises
+        ------
+        periodic.errors.InvalidArgumentError
+            If ``quick`` is not a boolean.
+        """
+        return cls.quick_mode() if boolean("quick", quick) else cls()

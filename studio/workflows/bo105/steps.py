@@ -1,0 +1,102 @@
+r"""Bo105 workflow, steps 1-3: baseline trim, blade identification, generalized plant.
+
+Brillante et al. 2016, Sec. 3.1 and eq. 3.8 (and Brillante et al. 2015):
+
+1. **Baseline** (:func:`baseline_step`): the rotor of :mod:`plants.bo105` trimmed at
+   :math:`\mu = 0.23` with the design and the validation aerodynamics; the 4, 8, 12/rev hub-load
+   harmonics of the trimmed orbit.
+2. **Identification** (:func:`identification_step`): one simulation excites all four blades
+   independently; blades 0-2 identify, blade 3 is held out; the sensor band-pass is applied to
+   the identified model exactly (:mod:`studio.workflows.bo105.models` says why).
+3. **Generalized plant** (:func:`plant_step`): eq. 3.8 around the band-passed model with the
+   design-model baseline as output disturbance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from plants import bo105
+
+from studio.workflows.bo105 import models as bm
+from studio.workflows.bo105.results import HUB_ORDERS, Baseline, IdentificationStep
+
+__all__ = ["progress", "baseline_step", "identification_step", "plant_step"]
+
+
+def progress(log, msg: str) -> None:
+    """Write ``[bo105] msg`` to the text stream ``log`` (nothing when it is None)."""
+    if log is not None:
+        print(f"[bo105] {msg}", file=log, flush=True)
+
+
+def baseline_step(log=None) -> dict[str, Baseline]:
+    """Trim the rotor with the design and the validation aerodynamics (step 1).
+
+    Parameters
+    ----------
+    log : text stream, optional
+        Progress lines go there.
+
+    Returns
+    -------
+    dict of str to Baseline
+        ``"design"`` and ``"validation"``: trim, 4/8/12-rev hub-load harmonics (3, 3), and
+        the 3/rev, 4/rev root-shear coefficients.
+    """
+    out = {}
+    for aero in ("design", "validation"):
+        t = bo105.trim(aero=aero)
+        out[aero] = Baseline(t, bo105.harmonics(t.hub, bm.SIM_STEPS, list(HUB_ORDERS)),
+                             bm.baseline_harmonics(t)[:, 0])
+    for aero, b in out.items():
+        progress(log, f"baseline {aero}: 4/rev F_Z, M_X, M_Y = {np.round(b.hub_harmonics[0], 2)}")
+    return out
+
+
+def _records(trim_result, revolutions: int, seed: int):
+    """Identification records ``(u, y, phase)`` of the four blades (one simulation, seeded)."""
+    rng = np.random.default_rng(seed)
+    V_sim, V_ctrl = bm.excitation(revolutions, rng)
+    sim = bo105.simulate(trim_result, V_sim)
+    return bm.perturbation_records(trim_result, sim, V_ctrl)
+
+
+def identification_step(trim_result, revolutions: int, seed: int, *, order=None, log=None) -> IdentificationStep:
+    """Identify blades 0..2's records and hold out blade 3 (step 2; Brillante et al. 2016, Sec. 3.1).
+
+    Parameters
+    ----------
+    trim_result : plants.bo105.TrimResult
+        The trimmed rotor whose blade is identified.
+    revolutions : int
+        Length of the excitation record.
+    seed : int
+        Seed of the excitation.
+    order : int, optional
+        Model order; default the largest singular-value gap.
+    log : text stream, optional
+
+    Returns
+    -------
+    IdentificationStep
+        ``(BladeIdentification, band-passed model, held-out band-passed error)``.
+    """
+    from periodic.identification.subspace import validate
+
+    u, y, ph = _records(trim_result, revolutions, seed)
+    ident = bm.identify_blade(u[:3], y[:3], ph[:3], order=order, validation=(u[3:], y[3:], ph[3:]))
+    bp = bm.sensor_filter()
+    Gf = bm.bandpassed_model(ident.model, bp.taps)
+    held = validate(Gf, [u[3]], [bp.apply(y[3])], phase=[ph[3]]).error
+    progress(log, f"identified ({trim_result.aero}) order {ident.result.order}, held-out error "
+                  f"{ident.result.validation.error:.2e} (raw) / {held:.2e} (band-passed)")
+    return IdentificationStep(ident, Gf, held)
+
+
+def plant_step(bandpassed_model, trim_result, weights: bm.PlantWeights) -> bm.GeneralizedPlant:
+    """Generalized plant (Brillante et al. 2016, eq. 3.8) around the band-passed model (step 3).
+
+    The output disturbance is shaped by the baseline of ``trim_result`` (the design trim).
+    """
+    return bm.generalized_plant(bandpassed_model, bm.baseline_harmonics(trim_result), weights)
