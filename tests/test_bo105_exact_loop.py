@@ -242,3 +242,62 @@ def test_growth_rate_recovers_synthetic_multipliers():
     assert dv.classify(0.5, 0.5 + 0j, 417) == "unstable"  # a stopped run is never stable
     with pytest.raises(InvalidArgumentError, match="revolutions"):
         dv.divergence_test(None, None, 30)
+
+
+def test_filter_window_before_the_loop_is_the_trimmed_orbit(trims):
+    """The window before step 0 holds the orbit 1..29 controller steps back (the off-by-one fix): the band-passed
+    baseline entering the controller in revolution 1 equals the steady band-passed baseline."""
+    tr = trims["design"]
+    hist = cl.initial_filter_window(tr, 29)
+    base = np.asarray(tr.blade_outputs)[:, :6]
+    for lag in (0, 1, 13, 28):
+        for b in range(4):
+            np.testing.assert_array_equal(hist[lag, b], base[(-5 * (lag + 1) + 35 * b) % 140])
+    res = cl.simulate_closed_loop(tr, None, 3)
+    m = res.measurements
+    scale = np.max(np.abs(m))
+    assert np.max(np.abs(m[:28] - m[28:56])) <= 1e-8 * scale  # measured 3e-13
+    assert np.max(np.abs(m[:28] - m[56:84])) <= 1e-8 * scale
+    # and both equal the band-passed trimmed orbit computed directly: d_j = sum_tau g_tau ybar[5 (j - tau) + 35 b]
+    g = el.sensor_filter().taps
+    j = np.arange(28)
+    direct = np.stack([sum(g[t] * base[(5 * (j - t) + 35 * b) % 140] for t in range(g.size)) for b in range(4)], axis=1)
+    assert np.max(np.abs(m[:28] - direct)) <= 1e-8 * scale
+
+
+def test_batched_runs_equal_single_runs(trims):
+    """simulate_closed_loops marches several rotor copies in one batch: each copy is its single run, and a
+    copy that diverges is stopped without disturbing the others."""
+    rng = np.random.default_rng(4)
+    F = rng.uniform(-1, 1, (28, 1, 6)) * 0.05
+    make = lambda: [cl.StaticGainController(F), None, cl.StaticGainController(1e4 * F)]  # noqa: E731
+    batch = cl.simulate_closed_loops(trims["design"], make(), 2, max_voltage=200.0)
+    for got, ctrl in zip(batch, make()):
+        want = cl.simulate_closed_loop(trims["design"], ctrl, 2, max_voltage=200.0)
+        assert got.diverged_at == want.diverged_at
+        for name in ("hub", "voltages", "measurements", "blade_outputs"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert batch[0].diverged_at is None and batch[2].diverged_at is not None
+
+
+def _fake_run(multiplier: float, revolutions: int, stopped=None):
+    """A ClosedLoopResult whose voltages change from revolution to revolution by multiplier**r."""
+    rng = np.random.default_rng(2)
+    w = rng.standard_normal((28, 4))
+    r = np.arange(revolutions)[:, None, None]
+    v = 10.0 * w[None] + np.cumsum(multiplier**r * w[None], axis=0)  # changes grow/decay by multiplier
+    V = np.repeat(v.reshape(-1, 4), 5, axis=0)
+    n = V.shape[0]
+    return cl.ClosedLoopResult(np.zeros(n), np.zeros((n, 3)), np.zeros((n, 4, 7)), V, np.zeros((n // 5, 4, 6)),
+                               "design", stopped)
+
+
+def test_assess_run_never_calls_a_short_or_growing_run_stable():
+    assert dv.assess_run(_fake_run(0.9, 100), 100).verdict == "decaying"
+    short = dv.assess_run(_fake_run(0.9, 12), 12)
+    assert short.verdict == dv.NOT_TESTED == "not tested for 100 revolutions"
+    assert abs(short.growth_per_rev - 0.9) < 0.01
+    assert dv.assess_run(_fake_run(1.02, 12), 12).verdict == "unstable"
+    grow = dv.assess_run(_fake_run(1.02, 100), 100)
+    assert grow.verdict == "unstable" and abs(grow.growth_per_rev - 1.02) < 0.005
+    assert dv.assess_run(_fake_run(0.5, 100, stopped=300), 100).verdict == "unstable"

@@ -32,7 +32,12 @@ from lmi.design.hinf import (
     hinf_state_feedback,
     mixed_h2_hinf_state_feedback,
 )
-from lmi.errors import InfeasibleLMIError
+from lmi.errors import InaccurateSolveError, InfeasibleLMIError
+
+#: Below the optimum no design may be returned.  Clarabel proves infeasibility on most
+#: platforms and library versions, but on some (NumPy 1.26 / SciPy 1.11) it stops with a
+#: numerical error on these nearly feasible problems; both are typed refusals (exit 1).
+REFUSED = (InfeasibleLMIError, InaccurateSolveError)
 from lmi.formulations.hinf import hinf_state_feedback_lmi, mixed_h2_hinf_lmi, multiplier_region_lmis
 from periodic import DiscretePeriodicSystem
 from periodic.analysis.floquet import floquet
@@ -132,7 +137,7 @@ def test_lmi_at_riccati_point_and_fixed_gamma():
     ref = riccati_optimal_gamma(p)
     res = hinf_state_feedback(p, gamma=1.05 * ref)
     assert res.hinf.upper <= 1.05 * ref
-    with pytest.raises(InfeasibleLMIError):
+    with pytest.raises(REFUSED):
         hinf_state_feedback(p, gamma=0.98 * ref)
     with pytest.raises(InvalidArgumentError, match="gamma"):
         hinf_state_feedback(p, gamma=-1.0)
@@ -204,7 +209,7 @@ def test_mixed_sits_between_pure_designs():
     assert mixed.certificate.h2 <= mixed.objective * (1 + 1e-6)  # the shared-Q bound holds
     doc = mixed.to_dict()
     assert doc["hinf_closed_loop"]["upper"] == mixed.hinf.upper and doc["objective"] == mixed.objective
-    with pytest.raises(InfeasibleLMIError):
+    with pytest.raises(REFUSED):
         mixed_h2_hinf_state_feedback(p, 0.99 * hinf_opt.details["lmi_gamma"])
 
 

@@ -298,7 +298,8 @@ def solve_conic(form: ConicForm, settings: dict | None = None) -> ClarabelRun:
     P = sp.csc_matrix((n, n))
     solver = clarabel.DefaultSolver(P, form.q, form.A, form.b, form.clarabel_cones(), s)
     sol = solver.solve()
-    info = solver.get_info()
+    # Residual diagnostics (Clarabel >= 0.11 has get_info; older versions report NaN here).
+    info = solver.get_info() if hasattr(solver, "get_info") else None
     return ClarabelRun(
         status=str(sol.status),
         x=np.asarray(sol.x),

@@ -342,7 +342,7 @@ class _CyclicResponse:
             z = complex(np.cos(theta), np.sin(theta))
             ab = self.ab.copy()
             ab[self.zpos] += z
-            X = sla.solve_banded((self.lower, self.upper), ab, self.rhs, overwrite_ab=True, check_finite=False)
+            X = _solve_banded(self.lower, self.upper, ab, self.rhs)
             X = X.reshape(N, n, N * m)[self.pos]
             G += np.einsum("kpn,knj->kpj", self.C, X)
         return G.reshape(N * p, N * m)
@@ -1365,7 +1365,7 @@ def _harmonic_input(ctx: _Continuous, gamma: float, nodes: int = 8) -> WorstCase
         vec[pos[k] * d : (pos[k] + 1) * d] = start[k]
     try:
         for _ in range(2):
-            vec = sla.solve_banded((lower, upper), ab, vec, check_finite=False)
+            vec = _solve_banded(lower, upper, ab, vec)
             vec /= np.linalg.norm(vec)
     except (np.linalg.LinAlgError, ValueError):
         return None
@@ -1753,6 +1753,20 @@ def plot_peak_gain(system, frequencies=None, *, norm: HinfNorm | None = None, ax
 
 
 # -- shared helpers --------------------------------------------------------------------------
+
+
+def _solve_banded(lower: int, upper: int, ab: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.solve_banded`` with the bandwidths clipped to the matrix size.
+
+    A band wider than the matrix (e.g. one state, one time step) has only zero entries
+    outside it; older SciPy (1.11) fails on such a band instead of ignoring it, and on any
+    1-by-1 system, which is solved here directly.
+    """
+    size = ab.shape[1]
+    if size == 1:
+        return np.asarray(b) / ab[upper, 0]
+    lo, up = min(lower, size - 1), min(upper, size - 1)
+    return sla.solve_banded((lo, up), ab[upper - up : upper + lo + 1], b, check_finite=False)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

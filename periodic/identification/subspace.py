@@ -201,6 +201,23 @@ class IdentificationResult:
         }
 
 
+#: LAPACK's 1-norm condition estimate of a triangular matrix (in SciPy from 1.15 on).
+_TRCON = getattr(lapack, "dtrcon", None)
+
+
+def _triangular_rcond(L: np.ndarray) -> float:
+    """Reciprocal 1-norm condition number of the lower triangle of ``L``.
+
+    LAPACK ``dtrcon`` where SciPy has it (>= 1.15); on older SciPy the exact value
+    :math:`1/(\|L\|_1\|L^{-1}\|_1)` from the triangular inverse (O(n^3), like the
+    Cholesky factorization it follows; the estimate is within a small factor of it).
+    """
+    if _TRCON is not None:
+        return float(_TRCON(L, norm="1", uplo="L")[0])
+    low = np.tril(L)
+    inverse = sla.solve_triangular(low, np.eye(low.shape[0]), lower=True, check_finite=False)
+    return float(1.0 / (np.linalg.norm(low, 1) * np.linalg.norm(inverse, 1)))
+
 class RecordSet(NamedTuple):
     """Records read by :func:`load_records`: ``u, y, phase = load_records(path)``."""
 
@@ -551,7 +568,7 @@ class _NormalEquations:
                 f"B_k and the initial states are not determined by the data (singular normal equations, "
                 f"{H.shape[0]} unknowns); excite every phase, or use longer/more records"
             ) from None
-        rcond, _ = lapack.dtrcon(self.chol[0], norm="1", uplo="L")
+        rcond = _triangular_rcond(self.chol[0])
         # Forming the Schur complement cancels digits when D explains most of a column.
         cancellation = np.max(np.diag(self.H) / np.where(diag > 0, diag, np.inf))
         return np.finfo(float).eps * max(cancellation, 1.0) / max(rcond, tiny) ** 2

@@ -231,7 +231,9 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
     -------
     dict
         :meth:`periodic.design.certificate.DesignResult.to_dict` plus ``plant`` (and
-        ``saved``); a robust design's grid check is ``details["box_check"]``.
+        ``saved``); a robust design's grid check is ``details["box_check"]``; when the
+        open-loop H2 norm is undefined, ``h2_open_loop_reason`` says why
+        (:func:`periodic.analysis.h2.h2_undefined_reason`).
     """
     from studio.plant_loader import load_plant
 
@@ -262,6 +264,10 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
         result = dataclasses.replace(result, box_check=check)
     doc = result.to_dict()
     doc["plant"] = plant
+    if doc.get("h2_open_loop") is None:
+        from periodic.analysis.h2 import h2_undefined_reason
+
+        doc["h2_open_loop_reason"] = h2_undefined_reason(system.performance_channel()) or "the H2 norm is infinite"
     if save:
         doc["saved"] = str(save_design(result, save, plant, plant_params))
     return doc
@@ -272,7 +278,7 @@ def print_result(r: dict) -> None:
     cl = r["closed_loop"]
     print(f"method {r['method']} ({r['solver']['name']}), {r['solver']['time_s']:.3f} s, status {r['solver']['status']}")
     ol = r["h2_open_loop"]
-    print(f"H2 open loop   {'unstable' if ol is None else format(ol, '.10g')}")
+    print(f"H2 open loop   {'undefined (' + r.get('h2_open_loop_reason', 'infinite') + ')' if ol is None else format(ol, '.10g')}")
     print(f"H2 closed loop {r['h2_closed_loop']:.10g}  (certified; design objective {r['objective']})")
     print(f"closed-loop spectral radius {cl['spectral_radius']:.10g} -> {'stable' if cl['stable'] else 'UNSTABLE'}")
     hi = r.get("hinf_closed_loop")

@@ -60,7 +60,11 @@ class WorkflowConfig:
     weights : PlantWeights
         Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`).
     lmi : bool
-        Whether the multi-model LMI design is run.
+        Whether the multi-model LMI design is run.  Off by default: with the per-measurement
+        disturbance filters (24 disturbance inputs in every LMI block) one convex step took
+        204 s on this machine (Clarabel), more than the rest of the workflow's designs together,
+        and it left the POF gain essentially unchanged (certified H2 39.100 -> 39.102 / 68.667
+        -> 68.534 on the design / validation-level plant); ``WorkflowConfig(lmi=True)`` runs it.
     lmi_order, lmi_max_iter : int
         State order of the truncations the LMI steps are posed on, and the most steps.
     lmi_time_budget : float
@@ -85,7 +89,7 @@ class WorkflowConfig:
     pof_max_iter: int = 500
     validation_order: int = 8
     weights: bm.PlantWeights = field(default_factory=bm.PlantWeights)
-    lmi: bool = True
+    lmi: bool = False
     lmi_order: int = 10
     lmi_max_iter: int = 5
     lmi_time_budget: float = 90.0
@@ -93,7 +97,9 @@ class WorkflowConfig:
 
     @classmethod
     def quick_mode(cls) -> "WorkflowConfig":
-        """Short records for tests and the notebook (minutes -> seconds); same steps."""
+        """Short records for tests and the notebook: the same steps, but one R per design, 8 POF
+        iterations and 12-revolution nonlinear runs (reported "not tested for 100 revolutions",
+        never "decaying"); the exact linearizations without the step check."""
         return cls(
             identification_revolutions=8,
             validation_identification_revolutions=8,
@@ -102,7 +108,7 @@ class WorkflowConfig:
             divergence_fit_revolutions=8,
             check_step=False,
             fade_in=1,
-            R_grid=(3e-5,),
+            R_grid=(1e-4,),
             R_pof_grid=(1e-4,),
             pof_max_iter=8,
             lmi_max_iter=1,

@@ -4,8 +4,8 @@ One function per figure, each drawn from a :class:`~studio.workflows.bo105.resul
 with matplotlib's object-oriented API (no global state, no display needed) and written as PNG:
 
 * :func:`singular_value_figure` -- identification singular values (cf. Fig. 3.2);
-* :func:`hub_load_figure` -- 4, 8, 12/rev hub-load harmonics, baseline and closed loops, per
-  aerodynamic model (cf. Figs 4.1, 4.4);
+* :func:`hub_load_figure` -- 4, 8, 12/rev hub-load harmonics, baseline and the stable closed
+  loops, per aerodynamic model (cf. Figs 4.1, 4.4);
 * :func:`voltage_figure` -- blade-1 voltage over the last revolutions (cf. Figs 4.2, 4.5).
 """
 
@@ -62,7 +62,10 @@ def hub_load_figure(res: WorkflowResult, aero: str, path: Path) -> None:
     """Bars of the 4, 8, 12/rev hub-load amplitudes on model ``aero``: baseline, then each design."""
     fig = _figure((11, 3.6))
     axes = fig.subplots(1, 3)
-    series = [("baseline", res.baselines[aero].hub_harmonics)] + [(d.name, d.harmonics.get(aero)) for d in res.designs]
+    # steady amplitudes only: a loop that is not stable (exact linearization or nonlinear run) has no bar
+    series = [("baseline", res.baselines[aero].hub_harmonics)] + [
+        (d.name if d.runs[aero].stable else f"{d.name} (unstable)", d.runs[aero].steady_harmonics)
+        for d in res.designs if aero in d.runs]
     width = 0.8 / len(series)
     for li, (ax, load) in enumerate(zip(axes, LOADS)):
         for si, (name, h) in enumerate(series):

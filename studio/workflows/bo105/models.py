@@ -61,8 +61,9 @@ States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent), w_n (6), u]``; outpu
   states, the cosine and sine coefficients, first-order Gauss-Markov) and
   :math:`d_{i,k} = \operatorname{Re}(c_{h,i}\,a_{h,i}\,e^{2\pi i h k/N})` with :math:`c_{h,i}`
   the baseline harmonic of measurement i of the model the plant is built for (its own
-  baseline: design or validation); with unit stationary variance of :math:`a`, the mean
-  square of :math:`d_i` is the baseline's :math:`|c_{h,i}|^2/2`.  The 24 filter states have
+  baseline: design or validation); each coefficient has unit stationary variance, so the mean
+  square of :math:`d_i` at harmonic h is :math:`|c_{h,i}|^2` (twice the baseline sinusoid's
+  :math:`|c_{h,i}|^2/2`) at every phase k.  The 24 filter states have
   distinct poles (``r_dist`` lowered by ``CHANNEL_SPLIT`` per filter and by ``POLE_SPLIT``
   between cosine and sine), so every multiplier of the weights is simple.  Because the
   amplitudes are independent, the estimator and the gains are not locked to one sensor-to-

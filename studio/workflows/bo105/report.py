@@ -364,8 +364,30 @@ def designs_section(res: WorkflowResult) -> list[str]:
     """Certificates of every design, the H2 tuning sweep and the LMI design's record."""
     lines = ["### Designs and certificates (on the identified generalized plant)", "", *_DESIGN_TABLE]
     lines += [_design_row(d) for d in res.designs]
-    lines += ["", *_tuning_lines(res), f"LMI design: {res.lmi_status}."]
+    status = res.lmi_status
+    if status == "not requested":
+        status += (" (off by default: with the per-measurement disturbance filters one convex step took about 200 s "
+                   "here; `WorkflowConfig(lmi=True)` runs it)")
+    lines += _identified_disagreements(res)
+    lines += ["", *_tuning_lines(res), f"LMI design: {status}."]
     return lines + _lmi_lines(res)
+
+
+def _identified_disagreements(res: WorkflowResult) -> list[str]:
+    """A sentence for every design whose identified-model radius contradicts the exact linearization's."""
+    out = []
+    err = res.validation_identification.result.validation.error
+    for d in res.designs:
+        run = d.runs.get("validation")
+        rho_id = d.rho_validation_model
+        if run is None or run.exact is None or rho_id is None:
+            continue
+        if (rho_id >= 1.0) != (run.exact.spectral_radius >= 1.0):
+            out.append(f"{d.name}: the validation-level *identified* model (held-out error {err:.3f}) gives a "
+                       f"closed-loop spectral radius of {rho_id:.4g}, the exact linearization of the validation "
+                       f"rotor {run.exact.spectral_radius:.4f} -- the identified stand-in is wrong about stability "
+                       f"here, which is why no verdict rests on it.")
+    return ["", " ".join(out)] if out else []
 
 
 def _paper_column(aero: str, name: str) -> str:

@@ -8,8 +8,10 @@ Brillante et al. 2016, Sec. 3.1 and eq. 3.8 (and Brillante et al. 2015):
 2. **Identification** (:func:`identification_step`): one simulation excites all four blades
    independently; blades 0-2 identify, blade 3 is held out; the sensor band-pass is applied to
    the identified model exactly (:mod:`studio.workflows.bo105.models` says why).
-3. **Generalized plant** (:func:`plant_step`): eq. 3.8 around the band-passed model with the
-   design-model baseline as output disturbance.
+3. **Generalized plant** (:func:`plant_step`): eq. 3.8 around the band-passed model, the
+   disturbance filters and performance normalization built from the baseline of the trim it
+   is given (the design trim for the design-level plant, the validation trim for the
+   validation-level one).
 """
 
 from __future__ import annotations
@@ -97,6 +99,8 @@ def identification_step(trim_result, revolutions: int, seed: int, *, order=None,
 def plant_step(bandpassed_model, trim_result, weights: bm.PlantWeights) -> bm.GeneralizedPlant:
     """Generalized plant (Brillante et al. 2016, eq. 3.8) around the band-passed model (step 3).
 
-    The output disturbance is shaped by the baseline of ``trim_result`` (the design trim).
+    The disturbance filters are shaped, and the performance weights normalized, by the
+    baseline of ``trim_result``: the design trim for the design-level plant, the validation
+    trim for the validation-level one (each model's own baseline).
     """
     return bm.generalized_plant(bandpassed_model, bm.baseline_harmonics(trim_result), weights)

@@ -23,31 +23,42 @@ in order (:func:`run_workflow`), writes the report section (:func:`bo105_report_
    the identified model exactly (:func:`studio.workflows.bo105.models.bandpassed_model`; the
    reason -- it would *add* states here -- is in :mod:`studio.workflows.bo105.models`).  The
    validation model is identified the same way (blades coupled through the inflow, so the
-   other blades' inputs act as noise there): the "validation-level identified model", used
-   for robustness checks and tuning.
+   other blades' inputs act as noise there): the "validation-level identified model", around
+   which the LMI design's second plant is built (it also gives secondary spectral radii; no
+   stability claim rests on it).
 3. **Generalized plant** (:func:`studio.workflows.bo105.models.generalized_plant`; Brillante et
-   al. 2016, eq. 3.8, Fig. 3.3), N = 28: band-passed blade model (34 states), baseline-shaped
-   output disturbance W_dist (4 states), sensor noise 0.1 N / 0.1 m s^-2, performance W_perf
-   on the 3/rev and 4/rev coefficients of F_z (4 states), control weight R: 42 states
-   (Brillante et al. 2016: 44).
-4. **Designs** (:mod:`studio.workflows.bo105.designs`) on that plant: the periodic H2
-   compensator from the two periodic Riccati equations, with R tuned
-   (:func:`~studio.workflows.bo105.designs.design_h2`; Brillante et al. 2016, Sec. 3.2,
-   Appendix); periodic static output feedback with one constant 1x6 gain, zero initial gain as
-   in the papers (:func:`~studio.workflows.bo105.designs.design_pof`; Brillante et al. 2016,
-   Sec. 3.3; Brillante et al. 2015); an LMI design
-   (:func:`~studio.workflows.bo105.designs.design_lmi`: one constant static gain with a
-   worst-case H2 cost over the design- and the validation-level generalized plant,
-   convex--concave LMI steps started at the POF gain, posed on loop-balanced truncations and
-   accepted on the full plants) through :mod:`lmi`.
-5. **Closed loop** (:mod:`studio.workflows.bo105.evaluation`, simulated by
-   :mod:`studio.workflows.bo105.closed_loop`): the four blades of the nonlinear rotor, each
-   with its own controller (blade-0 controller time-shifted by N/4 = 7 samples per blade),
-   28/rev sample-and-hold on the 140/rev simulation, the sensor band-pass in the loop, the
-   controller faded in over ``fade_in`` revolutions; first on the design model, then on the
-   validation model; 4/rev (8, 12/rev) hub-load harmonics over the last
-   ``harmonic_revolutions`` revolutions and the peak voltage over the same window; then the
-   linear checks the report's discussion uses.
+   al. 2016, eq. 3.8, Fig. 3.3), N = 28: band-passed blade model (34 states), one shaping filter
+   per measurement built from that model's own baseline (W_dist, 24 states with distinct
+   poles; Brillante et al. 2016, Fig. 3.4), sensor noise 0.1 N / 0.1 m s^-2, performance W_perf
+   on the 3/rev and 4/rev coefficients of F_z normalized by their baseline amplitudes (4
+   states), control weight R: 62 states (Brillante et al. 2016: 44 = 14 + 30 filter states).
+   The validation-level plant is built the same way around the validation-level identified
+   model with the validation baseline.
+4. **Exact linearization** (:func:`studio.workflows.bo105.verification.linearization_step`): the
+   trimmed four-blade rotor of each aerodynamic model linearized about its orbit (32 and 195
+   states at 140/rev, step-size check), once, reused by every loop below.
+5. **Designs** (:mod:`studio.workflows.bo105.designs`) on the design-level plant: the periodic H2
+   compensator from the two periodic Riccati equations (Brillante et al. 2016, Sec. 3.2,
+   Appendix) and periodic static output feedback with one constant 1x6 gain (Brillante et al.
+   2016, Sec. 3.3; Brillante et al. 2015), each with R tuned on the exact linearizations
+   (:func:`~studio.workflows.bo105.designs.tune`: the largest worst 4/rev reduction with
+   rho < ``robust_margin`` on both exact loops and voltage <= ``voltage_limit``); optionally
+   an LMI design (:func:`~studio.workflows.bo105.designs.design_lmi`: one constant static gain
+   with a worst-case H2 cost over the design- and the validation-level generalized plant,
+   convex--concave LMI steps started at the POF gain) through :mod:`lmi`.
+6. **Verification** (:mod:`studio.workflows.bo105.verification`,
+   :mod:`studio.workflows.bo105.evaluation`): every controller closed on both exact
+   linearizations (dominant Floquet multipliers, spectral radius and margin, the linear 4/rev
+   prediction) and on the nonlinear rotor of both models (:mod:`studio.workflows.bo105.closed_loop`:
+   the four blades, blade-0 controller time-shifted by N/4 = 7 samples per blade, 28/rev
+   sample-and-hold on the 140/rev simulation, the sensor band-pass in the loop, faded in over
+   ``fade_in`` revolutions, ``closed_loop_revolutions`` = 100 revolutions, all controllers of
+   one model in one batch), with the divergence test (growth per revolution;
+   :mod:`studio.workflows.bo105.divergence`); 4/rev (8, 12/rev) hub-load harmonics and the peak
+   voltage over the last ``harmonic_revolutions``; then the linear checks the report's
+   discussion uses.  A loop is called stable only when its exact-loop spectral radius is below
+   1 and its nonlinear run decays; the targets are checked by
+   :mod:`studio.workflows.bo105.acceptance`.
 
 Where the rest lives: the configuration in :mod:`~studio.workflows.bo105.config`, the typed
 results in :mod:`~studio.workflows.bo105.results`, the report prose in
@@ -208,7 +219,7 @@ def _lmi_summary(designs) -> LmiSummary | None:
 
 
 def run_workflow(config: WorkflowConfig = WorkflowConfig(), log=None) -> WorkflowResult:
-    """Run steps 1-5 (module docstring) and return everything the report needs.
+    """Run steps 1-6 (module docstring) and return everything the report needs.
 
     Parameters
     ----------
