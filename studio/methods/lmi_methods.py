@@ -55,6 +55,7 @@ of ``hinf``/``h2-hinf`` on a continuous plant are those of that discrete design 
 from __future__ import annotations
 
 from periodic.design.certificate import DesignResult
+from periodic.validation import positive_number
 from periodic.errors import InvalidArgumentError
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 
@@ -103,16 +104,8 @@ def _number(name: str, value) -> float:
 
 
 def _positive(name: str, value) -> float:
-    """A positive finite number; the error names ``--param NAME``."""
-    try:
-        if isinstance(value, bool):
-            raise ValueError
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if not (v > 0 and v < float("inf")):
-        raise InvalidArgumentError(f"--param {name}", f"must be a positive number, got {value!r}")
-    return v
+    """A positive finite number (:func:`periodic.validation.positive_number`); the error names ``--param NAME``."""
+    return positive_number(f"--param {name}", value)
 
 
 def _boolean(name: str, value) -> bool:
