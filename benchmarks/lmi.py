@@ -38,7 +38,15 @@ Peak memory is the peak resident set size of this process during each run (Linux
 /proc/self/status VmHWM, reset through /proc/self/clear_refs before each run).
 
 Run: ``python benchmarks/lmi.py`` (about 10 minutes on a 2-core machine; the naive
-baseline at n = 20 and the two n = 44 solves take most of it).
+baseline at n = 20 and the two n = 44 solves take most of it).  Every line is Clarabel's
+except the default path (``solver="auto"``: Clarabel or the structured path, reported).
+
+The paths of issue-size problems, each against today's path in the same run (also
+standalone scripts): ``--structured`` (``benchmarks/lmi_structured.py``: the robust rotor
+LMI, 4 corners, N = 28, and H2 state feedback (28, 44, 1), structured path vs Clarabel),
+``--sof`` (``benchmarks/lmi_sof.py``: the exact multi-model SOF step on the full Bo105
+plants vs the SDP step on truncations), ``--box`` (``benchmarks/lmi_box.py``: the cell
+certificate of a robust rotor gain over the mass/damping box vs a 21 x 21 grid check).
 """
 
 from __future__ import annotations
@@ -120,6 +128,8 @@ def naive_cvxpy(p: DiscretePeriodicSystem) -> tuple[float, np.ndarray, float]:
 
 
 def run_ours(p, **kw):
+    """One design; Clarabel unless ``solver`` is given (``solver="auto"``: the studio's choice)."""
+    kw.setdefault("solver", "clarabel")
     _reset_peak()
     t0 = time.perf_counter()
     r = lmi_state_feedback(p, **kw)
@@ -151,10 +161,10 @@ def default_path(ref: float | None = None, explicit=None) -> bool:
              f"[{r_exp.solver['status']}, {r_exp.solver['iterations']} it]")
         explicit = (r_exp, t_exp)
     r_exp, t_exp = explicit
-    r_auto, t_auto, gb = run_ours(p)
+    r_auto, t_auto, gb = run_ours(p, solver="auto")
     line("default path: lmi_state_feedback(plant), form='auto'", t_auto, gb, r_auto.objective, r_auto.h2_closed_loop,
          ref, f"[{r_auto.solver['status']}, {r_auto.solver['iterations']} it]")
-    print(f"    chose: {r_auto.solver['formulation']}")
+    print(f"    chose: {r_auto.solver['formulation']}; path: {r_auto.solver.get('path', r_auto.solver['name'])}")
     ok = True
     for label, r in (("default", r_auto), ("explicit 4 segments", r_exp)):
         rel = abs(r.h2_closed_loop / ref - 1)
@@ -168,11 +178,38 @@ def default_path(ref: float | None = None, explicit=None) -> bool:
     return ok
 
 
+def _companion(name: str):
+    """Import a companion benchmark of this directory by its path (this directory is not on sys.path)."""
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), f"{name}.py")
+    spec = importlib.util.spec_from_file_location(f"benchmarks_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--default-path", action="store_true", help="run only the (28, 44, 1) default-path line")
-    if parser.parse_args().default_path:
+    parser.add_argument("--structured", action="store_true",
+                        help="the structured interior-point path against Clarabel (benchmarks/lmi_structured.py)")
+    parser.add_argument("--sof", action="store_true",
+                        help="the exact SOF step against the truncated SDP step (benchmarks/lmi_sof.py)")
+    parser.add_argument("--box", action="store_true",
+                        help="the cell certificate against the grid check (benchmarks/lmi_box.py, N = 4)")
+    args = parser.parse_args()
+    if args.default_path:
         return 0 if default_path() else 1
+    if args.structured or args.sof or args.box:
+        ok = True
+        if args.structured:
+            ok = _companion("lmi_structured").main() == 0 and ok
+        if args.sof:
+            _companion("lmi_sof").main([])
+        if args.box:
+            _companion("lmi_box").main([])
+        return 0 if ok else 1
     ok = True
     print("Periodic H2 state feedback by LMI, N = 28, m = 1 (times are wall clock, one process)")
 

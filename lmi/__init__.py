@@ -31,6 +31,7 @@ from lmi.design.hinf import (
     hinf_state_feedback,
     mixed_h2_hinf_state_feedback,
 )
+from lmi.design.hinf_output_feedback import hinf_output_feedback
 from lmi.design.output_feedback import lmi_output_feedback
 from lmi.design.result import ControlVarianceCertificate, LMIDesignResult, VertexCertificate
 from lmi.design.robust import robust_state_feedback
@@ -66,6 +67,7 @@ __all__ = [
     "robust_state_feedback",
     "control_variance_state_feedback",
     "hinf_state_feedback",
+    "hinf_output_feedback",
     "mixed_h2_hinf_state_feedback",
     "h2_state_feedback_in_region",
     "HinfDesignResult",

@@ -45,6 +45,7 @@ __all__ = [
     "SDP",
     "trace",
     "as_affine",
+    "scalar_identity",
 ]
 
 Values = Mapping["Variable", np.ndarray]
@@ -256,6 +257,18 @@ def as_affine(value) -> Affine:
     if isinstance(value, Variable):
         return Affine(np.zeros(value.shape), (Term(value),))
     return Affine(_matrix(value))
+
+
+def scalar_identity(t: Variable, n: int) -> Affine:
+    """:math:`t I_n` for a 1 x 1 variable t (n rank-one terms, kept sparse)."""
+    if t.shape != (1, 1):
+        raise ValueError(f"scalar_identity needs a 1 x 1 variable, got {t.name} of shape {t.shape}")
+    terms = []
+    for i in range(n):
+        e = np.zeros((n, 1))
+        e[i, 0] = 1.0
+        terms.append(Term(t, e, e.T))
+    return Affine(np.zeros((n, n)), tuple(terms))
 
 
 @dataclass(frozen=True)

@@ -232,7 +232,9 @@ def _build_parser() -> _Parser:
     plant_params(p, "plant parameter (a range LO:HI for robust-lmi and pof-lmi) or design option (repeatable)")
     p.add_argument("--save", metavar="FILE", help="write the controller to FILE (.npz)")
     p.add_argument("--box-points", type=int, metavar="P",
-                   help="robust-lmi: check the gain on a P-point grid per box axis (default 4; 0 = corners only)")
+                   help="robust-lmi: check the gain on a P-point grid per box axis instead of the default cell "
+                        "certificate over the whole box (the default for mass/damping boxes of a mechanical plant; "
+                        "otherwise a 4-point grid); 0 = corners only")
     as_json(p)
 
     p = command(

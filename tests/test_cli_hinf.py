@@ -1,4 +1,4 @@
-"""``pstudio design --method hinf | h2-hinf`` and ``--param max_multiplier``: keys, values, errors.
+"""``pstudio design --method hinf | h2-hinf | hinf-output`` and ``--param max_multiplier``: keys, values, errors.
 
 The certified values are checked against the library drivers (``lmi.design.hinf``), whose
 certificates are themselves independent of the solver (``tests/test_lmi_hinf.py``); the
@@ -109,3 +109,49 @@ def test_option_errors(tmp_path, capsys):
     # an unachievable level is a numerical failure (infeasible LMI), exit 1
     code, _, err = run(capsys, "design", str(path), "--method", "hinf", "--param", "gamma=1e-3")
     assert code == 1 and err.startswith("error:")
+
+
+def test_hinf_output_feedback_from_the_command_line(tmp_path, capsys):
+    """``--method hinf-output`` on a generalized plant with one noisy measurement: the saved
+    controller's closed loop (built here from Ac, Bc, Cc, Dc) has the reported certified
+    bracket (recomputed by the level set) and respects ``max_multiplier`` (periodic Schur),
+    and its certified norm is below the open loop's attained one.  Without measurements: exit 2."""
+    from periodic.transforms.closed_loop import dynamic_output_feedback_loop
+
+    rng = np.random.default_rng(7)
+    N, n = 4, 3
+    arrays = {
+        "A": 0.7 * rng.standard_normal((N, n, n)),
+        "B1": rng.standard_normal((N, n, 2)),
+        "B2": rng.standard_normal((N, n, 1)),
+        "C1": np.concatenate([rng.standard_normal((N, 2, n)), np.zeros((N, 1, n))], axis=1),
+        "D12": np.concatenate([np.zeros((N, 2, 1)), np.ones((N, 1, 1))], axis=1),
+        "C2": rng.standard_normal((N, 1, n)),
+        "D21": np.concatenate([np.zeros((N, 1, 1)), 0.3 * np.ones((N, 1, 1))], axis=2),
+    }
+    path = tmp_path / "of.npz"
+    np.savez(path, **arrays)
+    save = tmp_path / "of_design.npz"
+    code, out, err = run(capsys, "design", str(path), "--method", "hinf-output", "--param", "max_multiplier=0.6",
+                         "--json", "--save", str(save))
+    assert code == 0, err
+    doc = json.loads(out)
+    assert set(doc) >= KEYS and doc["method"] == "hinf-output"
+    hi = doc["hinf_closed_loop"]
+    assert hi["lower"] <= hi["norm"] <= hi["upper"] <= hi["gamma_lmi"] * (1 + 1e-6)
+    B = np.concatenate([arrays["B1"], arrays["B2"]], axis=2)
+    C = np.concatenate([arrays["C1"], arrays["C2"]], axis=1)
+    D = np.zeros((N, 4, 3))
+    D[:, :3, 2:] = arrays["D12"]
+    D[:, 3:, :2] = arrays["D21"]
+    plant = DiscretePeriodicSystem(arrays["A"], B, C, D, ncon=1, nmeas=1)
+    with np.load(save, allow_pickle=False) as data:
+        controller = {k: data[k] for k in ("Ac", "Bc", "Cc", "Dc")}
+    loop = dynamic_output_feedback_loop(plant, **controller)
+    again = discrete_hinf_norm(loop)
+    assert again.upper == pytest.approx(hi["upper"], rel=1e-8)
+    assert floquet(loop).spectral_radius <= 0.6 * (1 + 1e-6)
+    open_loop = discrete_hinf_norm(plant.performance_channel())
+    assert again.upper < open_loop.lower
+    code, _, err = run(capsys, "design", str(_plant(tmp_path)[0]), "--method", "hinf-output")
+    assert code == 2 and "measured outputs" in err

@@ -94,7 +94,7 @@ def test_one_method_table():
     from studio.commands.design import DESIGN_OPTIONS, METHODS
     from studio.methods.lmi_methods import LMI_METHODS
 
-    assert list(METHODS) == ["riccati", "h2-output", "pof", "lmi", "lmi-lifted", "pof-lmi", "robust-lmi", "hinf", "h2-hinf"]
+    assert list(METHODS) == ["riccati", "h2-output", "pof", "lmi", "lmi-lifted", "pof-lmi", "robust-lmi", "hinf", "h2-hinf", "hinf-output"]
     for name, options in LMI_METHODS.items():
         assert METHODS[name].lmi and (set(options) - {"vertices"}) <= METHODS[name].options
     assert "vertices" not in DESIGN_OPTIONS and DESIGN_OPTIONS == frozenset().union(*(m.options for m in METHODS.values()))

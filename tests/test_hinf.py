@@ -209,6 +209,42 @@ def test_lightly_damped_peak_that_a_coarse_grid_misses():
     _independent_certificate_check(system, result)
 
 
+def _sharp_peak_plant(N, n, m=2, p=3, seed=2844):
+    """A lightly damped pair (0.998 exp(+-0.9i) per step) on a random part of radius 0.9,
+    made genuinely periodic (small periodic perturbations, periodic coordinates): the
+    multipliers span many orders of magnitude and the lifted peak is sharp."""
+    rng = np.random.default_rng(seed)
+    rest = rng.standard_normal((n - 2, n - 2))
+    rest *= 0.9 / max(abs(np.linalg.eigvals(rest)))
+    J = np.zeros((n, n))
+    J[:2, :2] = 0.998 * np.array([[math.cos(0.9), -math.sin(0.9)], [math.sin(0.9), math.cos(0.9)]])
+    J[2:, 2:] = rest
+    V = np.eye(n) + 0.3 * rng.standard_normal((n, n)) / math.sqrt(n)
+    A0 = V @ J @ np.linalg.inv(V)
+    E = rng.standard_normal((N, n, n))
+    E /= np.linalg.norm(E, 2, axis=(1, 2))[:, None, None]
+    T = np.eye(n) + 0.2 * rng.standard_normal((N, n, n)) / math.sqrt(n)
+    Ti = np.linalg.inv(T)
+    nxt = (np.arange(N) + 1) % N
+    A = Ti[nxt] @ (A0 + 0.01 * E) @ T
+    return DiscretePeriodicSystem(A, Ti[nxt] @ rng.standard_normal((N, n, m)), rng.standard_normal((N, p, n)) @ T,
+                                  0.1 * rng.standard_normal((N, p, m)))
+
+
+def test_sharp_lifted_peak_is_not_stopped_short():
+    """(N, n) = (28, 12), a sharp lifted peak: near it the two unit-circle eigenvalues of the
+    level pencil coalesce and are computed only to about sqrt(eps kappa), so the midpoint rule
+    alone stopped 6.6e-6 below the peak (bracket width 8e-6).  Reference: the lifted system's
+    sigma_max by a dense sweep (4001 points) plus bounded maximization (independent of the
+    level set and of the pencil)."""
+    system = _sharp_peak_plant(28, 12)
+    expected, _ = _lifted_norm(system, points=4001)
+    result = discrete_hinf_norm(system)
+    _assert_bracket(result, expected, slack=1e-10)
+    assert result.norm == pytest.approx(expected, rel=1e-9)
+    _independent_certificate_check(system, result)
+
+
 def test_worst_case_input_attains_lower_bound():
     """The returned harmonic input reproduces the lower bound through lift (independent)."""
     system = _random_plant(np.random.default_rng(104), 6, 4, 2, 3)

@@ -13,6 +13,10 @@ cvxpy``        model`); the modelling-layer path, and the benchmark baseline
                (``kktsolver="robust"``: cvxpy's default Cholesky of the normal
                equations loses the dual residual on these degenerate LMIs)
 ``scs``        SCS (first order) through cvxpy, ``eps_abs = eps_rel = 1e-7``   ~1e-5
+``structured`` CVXOPT's ``conelp`` on the same sparse conic data, with the     ~1e-8
+               block normal-equation KKT solver of :mod:`lmi.backends.
+               structured` (block graph of the periodic coupling, iterative
+               refinement on the full KKT system); needs CVXOPT installed
 ============== =============================================================== ===========
 
 The accuracy column is the relative accuracy of the optimal value one can expect on the
@@ -36,6 +40,8 @@ Clarabel on the lifted state-feedback LMIs, the peak resident memory is about
 (Clarabel, CVXOPT) that estimate is compared with the memory the machine has available,
 and a problem that would not fit raises :class:`~lmi.errors.ProblemTooLargeError`
 naming the largest blocks -- instead of the operating system killing the process.
+The structured path keeps no dense cone blocks; its estimate is the size of its block
+factor (:attr:`lmi.backends.structured.StructuredPlan.memory_bytes`).
 ``settings={"memory_check": False}`` skips the check.
 """
 
@@ -66,10 +72,10 @@ __all__ = [
     "MEMORY_LEVERS",
 ]
 
-SOLVERS = ("clarabel", "clarabel-cvxpy", "cvxopt", "scs")
+SOLVERS = ("clarabel", "clarabel-cvxpy", "cvxopt", "scs", "structured")
 
 #: Relative accuracy of the optimal value reached by each solver on the periodic LMIs.
-OBJECTIVE_RTOL = {"clarabel": 1e-6, "clarabel-cvxpy": 1e-6, "cvxopt": 1e-6, "scs": 1e-3}
+OBJECTIVE_RTOL = {"clarabel": 1e-6, "clarabel-cvxpy": 1e-6, "cvxopt": 1e-6, "scs": 1e-3, "structured": 1e-6}
 
 _CLARABEL_STATUS = {
     "Solved": "solved",
@@ -88,6 +94,12 @@ _CVXPY_STATUS = {
     "unbounded": "dual",
     "unbounded_inaccurate": "dual",
 }
+
+_CONELP_STATUS = {"optimal": "solved", "primal infeasible": "primal", "dual infeasible": "dual"}
+
+#: A CVXOPT ``unknown`` (stopped early) whose relative gap and residuals are below this
+#: is reported as ``"almost solved"`` (Clarabel's reduced tolerances are 1e-5 .. 5e-5).
+ALMOST_SOLVED_TOL = 5e-6
 
 _CVXPY_DEFAULTS = {
     "scs": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200_000},
@@ -310,16 +322,67 @@ def _solve_cvxpy(sdp: SDP, solver: str, settings: dict) -> SDPSolution:
     )
 
 
+def _structured_kind(run) -> str | None:
+    kind = _CONELP_STATUS.get(run.status)
+    if kind is None and run.status == "unknown":
+        worst = max(abs(run.info["gap_rel"]), run.info["res_primal"], run.info["res_dual"])
+        if math.isfinite(worst) and worst <= ALMOST_SOLVED_TOL:
+            kind = "almost solved"
+    return kind
+
+
+def _solve_structured(sdp: SDP, settings: dict, memory_check: bool) -> SDPSolution:
+    from lmi.backends import structured
+    from lmi.backends.sparse_clarabel import compile_sdp
+
+    if not structured.available():
+        raise InvalidArgumentError("solver", "'structured' needs CVXOPT (pip install cvxopt)")
+    t0 = time.perf_counter()
+    form = compile_sdp(sdp)
+    plan = structured.plan_sdp(sdp)
+    if memory_check:
+        available = _available_memory()
+        if plan.memory_bytes > 0.8 * available:
+            raise ProblemTooLargeError(
+                f"{sdp.name}: the structured interior-point solve needs about {plan.memory_bytes / 2**30:.1f} GiB, "
+                f"{available / 2**30:.1f} GiB are available (block factor of {plan.ordering.entries} scalars)",
+                estimate_bytes=plan.memory_bytes,
+                available_bytes=available,
+                levers=MEMORY_LEVERS,
+            )
+    setup = time.perf_counter() - t0
+    try:
+        run = structured.solve_structured(form, plan, settings)
+    except ValueError as exc:
+        raise InvalidArgumentError("settings", str(exc)) from None
+    except ArithmeticError as exc:
+        raise InaccurateSolveError(f"{sdp.name}: structured failed ({type(exc).__name__}: {exc})", status="solver_error") from None
+    status = _outcome(_structured_kind(run), run.status, "structured", sdp)
+    return SDPSolution(
+        values=form.unpack(run.x),
+        lmi_duals=form.lmi_duals(run.z),
+        objective=run.objective,
+        status=status,
+        raw_status=run.status,
+        solver="structured",
+        iterations=run.iterations,
+        solve_time_s=run.solve_time_s,
+        setup_time_s=setup,
+        total_time_s=time.perf_counter() - t0,
+        sizes=sdp.summary(),
+    )
+
+
 def solve_sdp(sdp: SDP, solver: str = "clarabel", *, settings: dict | None = None) -> SDPSolution:
     """Solve ``sdp`` (see the module docstring for the back ends and the statuses).
 
     Parameters
     ----------
     sdp : SDP
-    solver : {"clarabel", "clarabel-cvxpy", "cvxopt", "scs"}
+    solver : {"clarabel", "clarabel-cvxpy", "cvxopt", "scs", "structured"}
     settings : dict, optional
-        Solver settings (Clarabel setting names, or cvxpy ``solve`` keywords for the
-        cvxpy back ends), overriding the defaults.
+        Solver settings (Clarabel setting names, cvxpy ``solve`` keywords for the cvxpy
+        back ends, ``conelp`` options for ``"structured"``), overriding the defaults.
 
     Raises
     ------
@@ -332,7 +395,10 @@ def solve_sdp(sdp: SDP, solver: str = "clarabel", *, settings: dict | None = Non
     """
     check_solver(solver)
     settings = dict(settings or {})
-    if settings.pop("memory_check", True) and solver != "scs":
+    memory_check = settings.pop("memory_check", True)
+    if solver == "structured":
+        return _solve_structured(sdp, settings, memory_check)
+    if memory_check and solver != "scs":
         check_memory(sdp, solver)
     if solver == "clarabel":
         return _solve_direct(sdp, settings)

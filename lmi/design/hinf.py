@@ -55,12 +55,13 @@ from periodic.analysis.hinf import HinfNorm, discrete_hinf_norm
 from periodic.design.certificate import Certificate, certify
 from periodic.errors import InvalidArgumentError, NotStabilizingError, SelfCheckError
 from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
+from periodic.validation import positive_number
 from periodic.transforms.closed_loop import state_feedback_loop
 
 from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
 from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
 from lmi.design.sampled_data import sampled_data_plant
-from lmi.design.scaling import balancing_scaling, scale_states
+from lmi.design.scaling import balancing_and_signal_scaling, scale_signals, scale_states
 from lmi.errors import InfeasibleLMIError
 from lmi.formulations.hinf import (
     check_max_multiplier,
@@ -243,10 +244,11 @@ def certify_state_feedback(
     return closed, cert, hcert
 
 
-def _gains(Q, Y, sol: SDPSolution, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:math:`K_k = Y_kQ_k^{-1}` mapped back from the balanced coordinates, and the :math:`Q_k`."""
+def _gains(Q, Y, sol: SDPSolution, d: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """:math:`K_k = Y_kQ_k^{-1}` mapped back from the balanced coordinates and the disturbance
+    scaling s (:math:`Q \to s^2Q`, K unchanged), and the :math:`Q_k`."""
     Ks = np.stack([np.linalg.solve(sol[q], sol[y].T).T for q, y in zip(Q, Y)])
-    Qs = np.stack([sol[q] for q in Q])
+    Qs = np.stack([sol[q] for q in Q]) / s**2
     return Ks / d[None, None, :], Qs * d[None, :, None] * d[None, None, :]
 
 
@@ -258,17 +260,29 @@ def _solve(sdp: SDP, solver: str, settings, meaning: str) -> SDPSolution:
 
 
 def _prepare(plant, steps, solver, balance):
+    """The design plant, its model description, and the plant the LMIs are posed on.
+
+    With ``balance``: balanced state coordinates d, disturbances scaled by s and performance
+    outputs by c (:func:`lmi.design.scaling.balancing_and_signal_scaling`), so that the
+    gramians are of unit size and the solver's absolute tolerances are relative ones.  The
+    gains do not change; both norms of the posed problem are ``unit = s c`` times those of
+    the plant, and every level given or reported is mapped by it.  (Without the signal
+    scaling, the mixed design of the rotor blade sampled at N = 4 fails in Clarabel for
+    every bound tried.)
+    """
     check_solver(solver)
     d_plant, model, sampled = _design_plant(plant, steps)
     check_synthesis_plant(d_plant)
-    d = balancing_scaling(d_plant) if balance else np.ones(d_plant.n_states)
-    return d_plant, model, sampled, d, scale_states(d_plant, d)
+    d, s, c = balancing_and_signal_scaling(d_plant) if balance else (np.ones(d_plant.n_states), 1.0, 1.0)
+    return d_plant, model, sampled, (d, s, s * c), scale_signals(scale_states(d_plant, d), s, c)
 
 
-def _details(base: dict, model: str, sampled, d) -> dict:
+def _details(base: dict, model: str, sampled, scaling) -> dict:
+    d, s, unit = scaling
     out = dict(base)
     out["hinf_model"] = model
     out["state_scaling"] = [float(x) for x in d]
+    out["signal_scaling"] = {"disturbance": s, "performance": unit / s}
     if sampled is not None:
         out["sampled_data_model"] = sampled
     return out
@@ -344,16 +358,19 @@ def hinf_state_feedback(
     NotStabilizingError, SelfCheckError
         The certificate rejects the design.
     """
-    d_plant, model, sampled, d, scaled = _prepare(plant, steps, solver, balance)
+    d_plant, model, sampled, scaling, scaled = _prepare(plant, steps, solver, balance)
+    d, s, unit = scaling
+    if gamma is not None:
+        gamma = positive_number("gamma", gamma)
     if max_multiplier is not None:
         max_multiplier = check_max_multiplier(max_multiplier)
-    lmi = hinf_state_feedback_lmi(scaled, gamma=gamma, max_multiplier=max_multiplier)
+    lmi = hinf_state_feedback_lmi(scaled, gamma=None if gamma is None else gamma * unit, max_multiplier=max_multiplier)
     what = "no stabilizing periodic state feedback"
     what += f" with H-infinity norm below gamma = {float(gamma):g}" if gamma is not None else ""
     what += f" with closed-loop multipliers inside |mu| <= {max_multiplier:g}" if max_multiplier is not None else ""
     sol = _solve(lmi.sdp, solver, settings, what)
-    g_opt = g = lmi.gamma(sol.values)
-    K, Q = _gains(lmi.Q, lmi.Y, sol, d)
+    g_opt = g = lmi.gamma(sol.values) / unit
+    K, Q = _gains(lmi.Q, lmi.Y, sol, d, s)
     retried = None
     try:
         closed, cert, hcert = certify_state_feedback(
@@ -366,16 +383,16 @@ def hinf_state_feedback(
         # central solution of the feasibility problem slightly above it, and certify that
         retried = f"{type(exc).__name__} at the optimum ({exc}); re-solved at gamma = (1 + {backoff:g}) x optimum"
         g = g_opt * (1 + backoff)
-        lmi = hinf_state_feedback_lmi(scaled, gamma=g, max_multiplier=max_multiplier)
+        lmi = hinf_state_feedback_lmi(scaled, gamma=g * unit, max_multiplier=max_multiplier)
         sol = _solve(lmi.sdp, solver, settings, what)
-        K, Q = _gains(lmi.Q, lmi.Y, sol, d)
+        K, Q = _gains(lmi.Q, lmi.Y, sol, d, s)
         closed, cert, hcert = certify_state_feedback(
             d_plant, K, solver=solver, gamma_bound=g, max_multiplier=max_multiplier, model=model
         )
     report = sol.report()
     report["formulation"] = lmi.sdp.name
     details = _details({"lmi_gamma": g_opt, "gamma_certified_against": g, "gamma_fixed": gamma is not None,
-                        "max_multiplier": max_multiplier, "backoff": retried}, model, sampled, d)
+                        "max_multiplier": max_multiplier, "backoff": retried}, model, sampled, scaling)
     return HinfDesignResult(
         method, {"K": K, "Q": Q}, closed, float(h2_norm(d_plant.performance_channel())), None, cert, report,
         details, formulation=lmi.sdp.name, reference=lmi.sdp.reference, hinf=hcert,
@@ -435,26 +452,28 @@ def mixed_h2_hinf_state_feedback(
     NotStabilizingError, SelfCheckError
         The certificate rejects the design.
     """
-    d_plant, model, sampled, d, scaled = _prepare(plant, steps, solver, balance)
+    d_plant, model, sampled, scaling, scaled = _prepare(plant, steps, solver, balance)
+    d, s, unit = scaling
+    gamma_max = positive_number("gamma_max", gamma_max)
     if max_multiplier is not None:
         max_multiplier = check_max_multiplier(max_multiplier)
-    lmi = mixed_h2_hinf_lmi(scaled, gamma_max, max_multiplier=max_multiplier)
+    lmi = mixed_h2_hinf_lmi(scaled, gamma_max * unit, max_multiplier=max_multiplier)
     sol = _solve(lmi.sdp, solver, settings,
-                 f"no stabilizing periodic state feedback with H-infinity norm below gamma_max = {lmi.gamma_max:g}"
+                 f"no stabilizing periodic state feedback with H-infinity norm below gamma_max = {gamma_max:g}"
                  " (with one shared Lyapunov matrix)")
-    bound = lmi.h2_bound(sol.objective)
-    K, Q = _gains(lmi.Q, lmi.Y, sol, d)
+    bound = lmi.h2_bound(sol.objective) / unit
+    K, Q = _gains(lmi.Q, lmi.Y, sol, d, s)
     closed, cert, hcert = certify_state_feedback(
-        d_plant, K, solver=solver, gamma_bound=lmi.gamma_max, h2_bound=bound, max_multiplier=max_multiplier,
+        d_plant, K, solver=solver, gamma_bound=gamma_max, h2_bound=bound, max_multiplier=max_multiplier,
         model=model,
     )
     report = sol.report()
     report["formulation"] = lmi.sdp.name
     details = _details(
-        {"lmi_h2": bound, "lmi_bound": "upper", "certified_h2": cert.h2, "gamma_max": lmi.gamma_max,
+        {"lmi_h2": bound, "lmi_bound": "upper", "certified_h2": cert.h2, "gamma_max": gamma_max,
          "max_multiplier": max_multiplier,
          "conservatism": "one Lyapunov matrix Q_k shared by the H2 and H-infinity LMIs (Khargonekar & Rotea 1991)"},
-        model, sampled, d,
+        model, sampled, scaling,
     )
     return HinfDesignResult(
         method, {"K": K, "Q": Q}, closed, float(h2_norm(d_plant.performance_channel())), bound, cert, report,
@@ -496,22 +515,23 @@ def h2_state_feedback_in_region(
     HinfDesignResult
         ``objective`` the H2 bound, ``certificate`` the closed-loop figures.
     """
-    d_plant, model, sampled, d, scaled = _prepare(plant, steps, solver, balance)
+    d_plant, model, sampled, scaling, scaled = _prepare(plant, steps, solver, balance)
+    d, s, unit = scaling
     r = check_max_multiplier(max_multiplier)
     base = state_feedback_dual_lmi(scaled)
     region = multiplier_region_lmis(scaled.A, scaled.B2, base.X, base.Y, r)
     name = base.sdp.name + f", multipliers |mu| <= {r:g}"
     sdp = SDP(name, base.sdp.objective, base.sdp.lmis + region, reference=base.sdp.reference)
     sol = _solve(sdp, solver, settings, f"no stabilizing periodic state feedback with multipliers inside |mu| <= {r:g}")
-    bound = math.sqrt(max(sol.objective, 0.0))
-    K, X = _gains(base.X, base.Y, sol, d)
+    bound = math.sqrt(max(sol.objective, 0.0)) / unit
+    K, X = _gains(base.X, base.Y, sol, d, s)
     closed, cert, hcert = certify_state_feedback(
         d_plant, K, solver=solver, h2_bound=bound, max_multiplier=r, model=model
     )
     report = sol.report()
     report["formulation"] = name
     details = _details({"lmi_h2": bound, "lmi_bound": "upper", "certified_h2": cert.h2, "max_multiplier": r},
-                       model, sampled, d)
+                       model, sampled, scaling)
     return HinfDesignResult(
         method, {"K": K, "X": X}, closed, float(h2_norm(d_plant.performance_channel())), bound, cert, report,
         details, formulation=name, reference=sdp.reference, hinf=hcert,

@@ -50,6 +50,7 @@ from lmi.formulations.output_feedback import (
 __all__ = [
     "lmi_output_feedback",
     "recover_controller",
+    "with_d22",
     "certify_output_feedback",
 ]
 
@@ -92,7 +93,7 @@ def recover_controller(p: DiscretePeriodicSystem, lmi: OutputFeedbackLMI, sol) -
     return {"Ac": np.stack(Ac), "Bc": np.stack(Bc), "Cc": np.stack(Cc), "Dc": np.stack(Dc)}, np.array(conds)
 
 
-def _with_d22(plant: DiscretePeriodicSystem, c: dict) -> dict:
+def with_d22(plant: DiscretePeriodicSystem, c: dict) -> dict:
     """Controller for the plant with D22 from the one designed for D22 = 0 (T = I + Dc D22)."""
     if not np.any(plant.D22):
         return c
@@ -156,7 +157,7 @@ def lmi_output_feedback(
         final_sol = _back_off(lmi, sol, backoff, solver, settings)
         controller, conds = recover_controller(design_plant, lmi, final_sol)
         bound = (1 + backoff) * gamma
-    controller = _with_d22(ps, controller)
+    controller = with_d22(ps, controller)
     # the controller sees y and drives u: independent of the state coordinates
     closed = dynamic_output_feedback_loop(p, **controller)
     cert = certify_output_feedback(closed, gamma, bound, rtol=CERTIFICATE_RTOL[solver])

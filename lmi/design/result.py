@@ -29,7 +29,8 @@ from periodic.design.certificate import DesignResult
 __all__ = ["CERTIFICATE_RTOL", "VertexCertificate", "ControlVarianceCertificate", "LMIDesignResult"]
 
 #: Largest accepted |certified - LMI bound| / certified (H2 norms) per solver.
-CERTIFICATE_RTOL = {"clarabel": 1e-4, "clarabel-cvxpy": 1e-4, "cvxopt": 1e-4, "scs": 1e-2}
+#: The structured path meets Clarabel's accuracy (``tests/test_structured_backend.py``).
+CERTIFICATE_RTOL = {"clarabel": 1e-4, "clarabel-cvxpy": 1e-4, "cvxopt": 1e-4, "structured": 1e-4, "scs": 1e-2}
 
 
 @dataclass(frozen=True)

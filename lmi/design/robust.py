@@ -8,6 +8,14 @@ the guaranteed-cost argument).  This driver poses them in balanced coordinates, 
 and certifies the gain at every vertex independently (closed-loop Floquet multipliers, H2
 from a periodic Lyapunov equation), rejecting a vertex whose certified cost exceeds its
 guaranteed cost.
+
+With ``solver="auto"`` (the default) the interior-point path is chosen from the sizes of
+the SDP (:func:`lmi.design.selection.choose_solver`): the V vertices' Lyapunov matrices
+are coupled only through the common :math:`G_k, L_k` of each step, so the normal
+equations are a ring of steps that the structured path (:mod:`lmi.backends.structured`)
+factors block by block, where Clarabel's KKT keeps a dense block per cone (rotor blade,
+4 corners, N = 28: ``benchmarks/lmi_structured.py``).  The choice and its reason are in
+``solver["path"]`` and ``details["solver_choice"]``.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from periodic.transforms.closed_loop import state_feedback_loop
 
 from lmi.backends.solvers import check_solver, solve_sdp
 from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult, VertexCertificate
+from lmi.design.selection import choose_solver
 from lmi.design.scaling import balancing_and_signal_scaling, scale_signals, scale_states
 from lmi.errors import InfeasibleLMIError
 from lmi.formulations.robust import check_vertices, robust_state_feedback_lmi
@@ -33,7 +42,7 @@ def robust_state_feedback(
     vertices,
     *,
     nominal: DiscretePeriodicSystem | None = None,
-    solver: str = "clarabel",
+    solver: str = "auto",
     settings: dict | None = None,
     balance: bool = True,
 ) -> LMIDesignResult:
@@ -46,8 +55,10 @@ def robust_state_feedback(
     nominal : DiscretePeriodicSystem, optional
         The plant whose closed loop is the result's ``closed_loop``/``certificate``
         (default: the first vertex).
-    solver, settings
-        See :mod:`lmi.backends.solvers`.
+    solver : str
+        ``"auto"`` (module docstring) or a name of :mod:`lmi.backends.solvers`.
+    settings : dict, optional
+        Settings of the solver (for ``"auto"``: of the one chosen).
     balance : bool
         Solve in the state coordinates that balance the nominal plant, with disturbances
         and performance outputs scaled to unit-size gramians
@@ -69,12 +80,16 @@ def robust_state_feedback(
     NotStabilizingError, SelfCheckError
         A vertex closed loop is unstable or exceeds its guaranteed cost.
     """
-    check_solver(solver)
+    if solver != "auto":
+        check_solver(solver)
     vertices = check_vertices(vertices)
     plant = vertices[0] if nominal is None else nominal
     d, s, c = balancing_and_signal_scaling(plant) if balance else (np.ones(plant.n_states), 1.0, 1.0)
     lmi = robust_state_feedback_lmi([scale_signals(scale_states(v, d), s, c) for v in vertices])
     unit = (s * c) ** 2  # H2^2 of the scaled problem per H2^2 of the plant
+    choice = choose_solver(lmi.sdp) if solver == "auto" else None
+    if choice is not None:
+        solver = choice.solver
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
@@ -89,12 +104,15 @@ def robust_state_feedback(
     cert = certify(closed)
     report = sol.report()
     report["formulation"] = lmi.sdp.name
+    if choice is not None:
+        report["path"] = choice.to_dict()
     guaranteed = float(np.sqrt(max(gamma, 0.0)))
     details = {
         "guaranteed_cost": guaranteed,
         "lmi_bound": "upper (guaranteed cost at every vertex)",
         "state_scaling": [float(x) for x in d],
         "signal_scaling": {"disturbance": s, "performance": c},
+        "solver_choice": choice.to_dict() if choice is not None else {"solver": solver, "reason": "given"},
     }
     return LMIDesignResult(
         "robust-lmi", {"K": K}, closed, float(h2_norm(plant.performance_channel())), guaranteed, cert, report, details,

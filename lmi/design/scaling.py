@@ -93,8 +93,8 @@ def balancing_and_signal_scaling(plant: DiscretePeriodicSystem) -> tuple[np.ndar
 def scale_signals(plant: DiscretePeriodicSystem, s: float, c: float, r: float = 1.0) -> DiscretePeriodicSystem:
     r"""The plant with disturbances scaled by s, performance outputs by c and controls by r.
 
-    With ``r = 1`` the gains are unchanged; otherwise :math:`u = r	ilde u` and the gain of
-    :math:`	ilde u` is :math:`K/r`.
+    With ``r = 1`` the gains are unchanged; otherwise :math:`u = r\tilde u` and the gain of
+    :math:`\tilde u` is :math:`K/r`.
     """
     nw, nz = plant.n_disturbances, plant.n_performance
     B = plant.B.copy()

@@ -47,6 +47,20 @@ the estimate is a pessimistic bound that keeps the products short (on the open-l
 unstable N = 12 plant of ``notebooks/riccati_vs_lmi.ipynb`` the lifted form is only
 "almost solved"; its estimate is 2e-6).
 
+**The structured path** (``solver="structured"``, :mod:`lmi.backends.structured`) forms the
+normal matrix block by block from the LMI terms and factors its block graph; per
+iteration it costs the formation (:data:`lmi.backends.structured.GATHER_COST` flop-
+equivalents per gathered entry, :math:`4\cdot 3\,t(n)^2` per segment block; a noise block
+of size d on :math:`v = t(n) + t(m_w)` unknowns the cheaper of that and the dense
+:math:`4vd^3 + t(d)v^2`) plus the same ring factorization.  :func:`choose_solver` compares,
+for any SDP, the Clarabel model above (cone eliminations, scaling updates and the
+factorization of the reduced variable graph of
+:func:`lmi.backends.structured.plan_sdp`) with the structured model, iterations weighted by
+:data:`ITERATIONS` (measured on the robust rotor LMI: Clarabel 13, CVXOPT 15); Clarabel
+stays the path wherever its model is the cheaper one, or CVXOPT is missing.
+:func:`choose_state_feedback_path` makes the choice of partition for both paths and keeps
+the cheaper pair.
+
 **Choice.**  Among the partitions whose error estimate meets the target and whose memory
 estimate fits in 80 % of the available memory, the one of least estimated cost; candidates
 are the partitions into segments of at most L steps, L = 1..N.  The (X, Y, W) form
@@ -63,8 +77,10 @@ import numpy as np
 
 from periodic.systems import DiscretePeriodicSystem
 
-from lmi.backends.solvers import OBJECTIVE_RTOL, available_memory, check_solver, estimated_memory_of_blocks
+from lmi.backends import structured
+from lmi.backends.solvers import OBJECTIVE_RTOL, available_memory, check_solver, estimated_memory, estimated_memory_of_blocks
 from lmi.formulations.state_feedback import check_synthesis_plant, segment_boundaries
+from lmi.problem import SDP
 
 __all__ = [
     "FormulationCandidate",
@@ -73,6 +89,10 @@ __all__ = [
     "segment_error",
     "choose_state_feedback_formulation",
     "formulation_label",
+    "SolverChoice",
+    "clarabel_iteration_cost",
+    "choose_solver",
+    "choose_state_feedback_path",
 ]
 
 #: Flop-equivalents per KKT entry (sum of t^2) and interior-point iteration: scaling updates.
@@ -81,6 +101,10 @@ ENTRY_COST = 1e3
 RING_COST = 5.3
 #: Memory fraction a solve may use (the same margin as the memory guard).
 MEMORY_FRACTION = 0.8
+#: Interior-point iterations per solve, per path (robust rotor LMI: Clarabel 13, CVXOPT 15).
+ITERATIONS = {"clarabel": 13.0, "structured": 15.0}
+#: Fixed per-iteration cost of the structured path (Python work per block), flop-equivalents per block.
+BLOCK_OVERHEAD = 2e5
 
 
 def _t(d: float) -> float:
@@ -183,8 +207,11 @@ def formulation_label(N: int, segments: int) -> str:
     return f"lifted, {segments} segments of {steps} steps"
 
 
-def riccati_lmi_cost(N: int, n: int, m: int, mw: int, segments: int) -> tuple[float, list[int]]:
-    """Modelled flops of one interior-point iteration, and the PSD block sizes (module docstring)."""
+def riccati_lmi_cost(N: int, n: int, m: int, mw: int, segments: int, solver: str = "clarabel") -> tuple[float, list[int]]:
+    """Modelled flops of one interior-point iteration, and the PSD block sizes (module docstring).
+
+    ``solver`` is ``"clarabel"`` (its KKT model) or ``"structured"``.
+    """
     bounds = segment_boundaries(N, segments)
     S = len(bounds) - 1
     b = _t(n)
@@ -193,9 +220,13 @@ def riccati_lmi_cost(N: int, n: int, m: int, mw: int, segments: int) -> tuple[fl
         L = bounds[s + 1] - bounds[s]
         blocks = [(n + L * m, b if S == 1 else 2 * b)]
         blocks += [(mw + (L - 1 - i) * m, b + _t(mw)) for i in range(L)] if mw else []
-        for d, v in blocks:
+        for i, (d, v) in enumerate(blocks):
             t = _t(d)
-            flops += t**3 / 3 + t * t * v + t * v * v + ENTRY_COST * t * t
+            if solver == "structured":
+                pairs = (3 if i == 0 else 1) * 4 * structured.GATHER_COST * b * b
+                flops += min(pairs, 4 * v * d**3 + t * v * v) + BLOCK_OVERHEAD * 3
+            else:
+                flops += t**3 / 3 + t * t * v + t * v * v + ENTRY_COST * t * t
             sizes.append(int(d))
     if S == 1:
         flops += b**3 / 3
@@ -240,7 +271,8 @@ def choose_state_feedback_formulation(
         The generalized plant as it will be solved (the design driver passes it in its
         balanced state coordinates).
     solver : str
-        Sets the accuracy target (:data:`lmi.backends.solvers.OBJECTIVE_RTOL`).
+        Sets the accuracy target (:data:`lmi.backends.solvers.OBJECTIVE_RTOL`) and the cost
+        model (``"structured"``: the structured path's, else Clarabel's).
     available_bytes : float, optional
         Memory available to the solve (default: what the machine has free now).
 
@@ -250,6 +282,7 @@ def choose_state_feedback_formulation(
     """
     p = check_synthesis_plant(plant)
     check_solver(solver)
+    path = "structured" if solver == "structured" else "clarabel"
     N, n, m, mw = p.period, p.n_states, p.ncon, p.n_disturbances
     target = 0.1 * OBJECTIVE_RTOL[solver]
     tolerance = 0.01 * OBJECTIVE_RTOL[solver]
@@ -257,8 +290,11 @@ def choose_state_feedback_formulation(
     counts = sorted({math.ceil(N / L) for L in range(1, N + 1)})
     candidates = []
     for S in counts:
-        flops, sizes = riccati_lmi_cost(N, n, m, mw, S)
-        memory = estimated_memory_of_blocks(sizes)
+        flops, sizes = riccati_lmi_cost(N, n, m, mw, S, path)
+        if path == "structured":  # the block factor: a ring of S blocks of t(n), plus the data
+            memory = 3e8 + 8.0 * (3 * min(S, 3) * _t(n) ** 2 + 6 * sum(d * d for d in sizes))
+        else:
+            memory = estimated_memory_of_blocks(sizes)
         error = segment_error(p, S, tolerance)
         bounds = segment_boundaries(N, S)
         longest = max(bounds[i + 1] - bounds[i] for i in range(S))
@@ -291,3 +327,106 @@ def _reason(N, n, m, mw, best: FormulationCandidate, candidates, target: float) 
     if not best.fits:
         text += "; no partition fits in memory"
     return text
+
+
+@dataclass(frozen=True)
+class SolverChoice:
+    """The interior-point path chosen for an SDP, and why.
+
+    Attributes
+    ----------
+    solver : str
+        ``"clarabel"`` or ``"structured"``.
+    reason : str
+        One sentence with both modelled costs.
+    clarabel_flops, structured_flops : float
+        Modelled flop-equivalents of one iteration (NaN: not modelled).
+    clarabel_bytes, structured_bytes : float
+        Estimated peak memory.
+    """
+
+    solver: str
+    reason: str
+    clarabel_flops: float
+    structured_flops: float
+    clarabel_bytes: float
+    structured_bytes: float
+
+    def to_dict(self) -> dict:
+        return {
+            "solver": self.solver,
+            "reason": self.reason,
+            "clarabel_flops_per_iteration": self.clarabel_flops,
+            "structured_flops_per_iteration": self.structured_flops,
+            "clarabel_memory_bytes": self.clarabel_bytes,
+            "structured_memory_bytes": self.structured_bytes,
+        }
+
+
+def clarabel_iteration_cost(sdp: SDP, plan: structured.StructuredPlan) -> float:
+    r"""Modelled flops of one Clarabel iteration on ``sdp`` (module docstring).
+
+    Per PSD cone of svec size t on v scalar unknowns :math:`t^3/3 + t^2v + tv^2 + c_et^2`,
+    plus the factorization of the reduced variable graph (``plan.factor_flops``).
+    """
+    flops = plan.factor_flops
+    for l in sdp.lmis:
+        if l.size > 1:
+            t, v = _t(l.size), float(sum(x.size for x in l.variables))
+            flops += t**3 / 3 + t * t * v + t * v * v + ENTRY_COST * t * t
+    return float(flops)
+
+
+def _structured_iteration_cost(plan: structured.StructuredPlan) -> float:
+    blocks = sum(1 + len(later) + len(later) * (len(later) + 1) // 2 for later in plan.ordering.later)
+    return plan.flops_per_iteration + BLOCK_OVERHEAD * blocks
+
+
+def choose_solver(sdp: SDP, *, available_bytes: float | None = None) -> SolverChoice:
+    """Clarabel or the structured path for ``sdp``: the smaller modelled time (module docstring).
+
+    The structured path is taken only when CVXOPT is installed, and only when it is
+    modelled faster or Clarabel's memory estimate does not fit (80 % of the available
+    memory) while the structured one does.
+    """
+    budget = MEMORY_FRACTION * (available_memory() if available_bytes is None else float(available_bytes))
+    plan = structured.plan_sdp(sdp)
+    c_flops, s_flops = clarabel_iteration_cost(sdp, plan), _structured_iteration_cost(plan)
+    c_bytes, s_bytes = estimated_memory(sdp), plan.memory_bytes
+    c_time, s_time = c_flops * ITERATIONS["clarabel"], s_flops * ITERATIONS["structured"]
+    sizes = (
+        f"modelled Clarabel {c_flops:.1e} flop/iteration, {c_bytes / 2**30:.2f} GiB; "
+        f"structured {s_flops:.1e}, {s_bytes / 2**30:.2f} GiB"
+    )
+    if not structured.available():
+        return SolverChoice("clarabel", f"{sizes}; CVXOPT is not installed", c_flops, s_flops, c_bytes, s_bytes)
+    fits_c, fits_s = c_bytes <= budget, s_bytes <= budget
+    if fits_s and (s_time < c_time or not fits_c):
+        why = "structured modelled faster" if s_time < c_time else "only the structured path fits in memory"
+        return SolverChoice("structured", f"{sizes}; {why} ({c_time / s_time:.1f}x)", c_flops, s_flops, c_bytes, s_bytes)
+    return SolverChoice("clarabel", f"{sizes}; Clarabel modelled faster ({s_time / c_time:.1f}x)", c_flops, s_flops, c_bytes, s_bytes)
+
+
+def choose_state_feedback_path(plant, *, available_bytes: float | None = None) -> tuple[FormulationChoice, SolverChoice]:
+    """The partition of the period and the path for the Riccati-inequality LMI.
+
+    The partition is chosen for each path (:func:`choose_state_feedback_formulation`
+    with its cost model) and the pair of smaller modelled time is kept; Clarabel when
+    CVXOPT is not installed.
+    """
+    ref = choose_state_feedback_formulation(plant, solver="clarabel", available_bytes=available_bytes)
+    c = next(x for x in ref.candidates if x.segments == ref.segments)
+    if not structured.available():
+        return ref, SolverChoice("clarabel", "CVXOPT is not installed", c.flops, math.nan, c.memory_bytes, math.nan)
+    alt = choose_state_feedback_formulation(plant, solver="structured", available_bytes=available_bytes)
+    s = next(x for x in alt.candidates if x.segments == alt.segments)
+    c_time, s_time = c.flops * ITERATIONS["clarabel"], s.flops * ITERATIONS["structured"]
+    text = (
+        f"Clarabel on {ref.label}: {c.flops:.1e} flop/iteration; structured on {alt.label}: {s.flops:.1e}"
+    )
+    if s_time < c_time and s.fits:
+        return alt, SolverChoice("structured", f"{text}; structured modelled faster ({c_time / s_time:.1f}x)",
+                                 c.flops, s.flops, c.memory_bytes, s.memory_bytes)
+    return ref, SolverChoice("clarabel", f"{text}; Clarabel modelled faster ({s_time / c_time:.1f}x)",
+                             c.flops, s.flops, c.memory_bytes, s.memory_bytes)
+

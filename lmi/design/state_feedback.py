@@ -26,6 +26,11 @@ Formulations of :mod:`lmi.formulations.state_feedback`:
 * ``form="dual"``: the (X, Y, W) LMIs of De Souza & Trofino, :math:`K_k = Y_kX_k^{-1}`.
 
 Both are solved in balanced state coordinates (:mod:`lmi.design.scaling`) and mapped back.
+With ``solver="auto"`` (the default) the interior-point path is chosen with the partition:
+:func:`lmi.design.selection.choose_state_feedback_path` picks the partition for Clarabel and
+for the structured path (:mod:`lmi.backends.structured`) and keeps the pair of smaller
+modelled time (for an explicit form, :func:`lmi.design.selection.choose_solver`); the
+choice and why are in ``solver["path"]`` and ``details["solver_choice"]``.
 Every result is certified (:func:`periodic.design.certificate.certify`: closed-loop multipliers by
 periodic Schur, H2 from both periodic Lyapunov equations) against the LMI bound, and
 carries both the bound (``objective``) and the certified value.
@@ -43,7 +48,13 @@ from periodic.transforms.closed_loop import state_feedback_loop
 from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
 from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
 from lmi.design.scaling import balancing_scaling, scale_states
-from lmi.design.selection import FormulationChoice, choose_state_feedback_formulation
+from lmi.design.selection import (
+    FormulationChoice,
+    SolverChoice,
+    choose_solver,
+    choose_state_feedback_formulation,
+    choose_state_feedback_path,
+)
 from lmi.errors import InfeasibleLMIError
 from lmi.formulations.state_feedback import (
     StateFeedbackDualLMI,
@@ -91,7 +102,7 @@ def lmi_state_feedback(
     *,
     form: str = "auto",
     segments: int | None = None,
-    solver: str = "clarabel",
+    solver: str = "auto",
     settings: dict | None = None,
     balance: bool = True,
     method: str = "lmi",
@@ -109,9 +120,9 @@ def lmi_state_feedback(
     segments : int, optional
         For ``form="riccati"``: number of lifted segments, 1..N (default N, cyclic).
     solver : str
-        See :mod:`lmi.backends.solvers`.
+        ``"auto"`` (module docstring) or a name of :mod:`lmi.backends.solvers`.
     settings : dict, optional
-        Solver settings.
+        Solver settings (for ``"auto"``: of the one chosen).
     balance : bool
         Solve in balanced state coordinates (:mod:`lmi.design.scaling`); the gain is mapped back
         and certified on the given plant.
@@ -138,7 +149,8 @@ def lmi_state_feedback(
     ProblemTooLargeError
         The solve would not fit in memory (``levers`` names ``segments``).
     """
-    check_solver(solver)
+    if solver != "auto":
+        check_solver(solver)
     if form not in FORMS:
         raise InvalidArgumentError("form", f"must be one of {FORMS}, got {form!r}")
     if form == "dual" and segments is not None:
@@ -146,23 +158,30 @@ def lmi_state_feedback(
     check_synthesis_plant(plant)
     d = balancing_scaling(plant) if balance else np.ones(plant.n_states)
     scaled = scale_states(plant, d)
-    choice = None
+    choice, path = None, None
     if form == "auto" and segments is None:
-        choice = choose_state_feedback_formulation(scaled, solver=solver)
+        if solver == "auto":
+            choice, path = choose_state_feedback_path(scaled)
+            solver = path.solver
+        else:
+            choice = choose_state_feedback_formulation(scaled, solver=solver)
         segments = choice.segments
     if form == "dual":
         lmi = state_feedback_dual_lmi(scaled)
     else:
         lmi = state_feedback_riccati_lmi(scaled, segments=segments)
+    if solver == "auto":
+        path = choose_solver(lmi.sdp)
+        solver = path.solver
     try:
         sol = solve_sdp(lmi.sdp, solver, settings=settings)
     except InfeasibleLMIError as exc:
         raise exc.explained("no stabilizing periodic state feedback") from None
-    return _certified_result(plant, scaled, lmi, sol, d, solver=solver, method=method, choice=choice)
+    return _certified_result(plant, scaled, lmi, sol, d, solver=solver, method=method, choice=choice, path=path)
 
 
 def _certified_result(plant, scaled, lmi, sol: SDPSolution, d: np.ndarray, *, solver: str, method: str,
-                      choice: FormulationChoice | None) -> LMIDesignResult:
+                      choice: FormulationChoice | None, path: SolverChoice | None = None) -> LMIDesignResult:
     """Recover the gain (LMI posed on ``scaled`` = ``plant`` in the coordinates ``x = diag(d) x~``),
     certify it on ``plant`` against the LMI value, and report."""
     bound = lmi.h2_bound(sol.values, sol.objective)
@@ -181,11 +200,14 @@ def _certified_result(plant, scaled, lmi, sol: SDPSolution, d: np.ndarray, *, so
     formulation = lmi.sdp.name if choice is None else choice.description
     solver_report = sol.report()
     solver_report["formulation"] = formulation
+    if path is not None:
+        solver_report["path"] = path.to_dict()
     details = {
         "lmi_h2": bound,
         "lmi_bound": side,
         "certified_h2": cert.h2,
         "state_scaling": [float(x) for x in d],
+        "solver_choice": path.to_dict() if path is not None else {"solver": solver, "reason": "given"},
     }
     if isinstance(lmi, StateFeedbackRiccatiLMI):
         details["segment_boundaries"] = list(lmi.boundaries)

@@ -31,8 +31,13 @@ Size: a step has 3N PSD blocks per model, of sizes :math:`2n + p_z`, :math:`m_w 
 and n; Clarabel's KKT system carries a dense block of order :math:`t(2n + p_z)` per PSD cone,
 so the cost grows like :math:`N n^4` in memory (a 42-state plant at N = 2 takes 2.3 GB;
 two 42/44-state plants at N = 28 exhaust 22 GB; two 10-state plants at N = 28 take about
-15 s a step on two cores).  ``step_order`` poses the steps on loop-balanced truncations
-(:mod:`lmi.design.loop_truncation`).
+15 s a step on two cores).  Two ways out: the **exact step**
+(:mod:`lmi.design.sof_exact_step`: the step's LMIs reduce, for a fixed gain, to the smallest
+periodic fixed point of a monotone convex map, so the step is a small convex problem in the
+gain solved with periodic Lyapunov equations -- :math:`O(Nn^3)` time, :math:`O(Nn^2)` memory,
+with explicit certificates on the full plants), and ``step_order``, which poses SDP steps on
+loop-balanced truncations (:mod:`lmi.design.loop_truncation`; guarantees on the truncations
+only).  ``step="auto"`` takes the exact step when the full SDP would not fit in memory.
 """
 
 from __future__ import annotations
@@ -54,10 +59,11 @@ from periodic.systems import DiscretePeriodicSystem
 from periodic.transforms.closed_loop import static_output_feedback_loop
 from periodic.validation import instance, positive_integer, positive_number
 
-from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
+from lmi.backends.solvers import available_memory, check_solver, estimated_memory_of_blocks, solve_sdp
 from lmi.design.loop_truncation import loop_balanced_truncation
 from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
 from lmi.design.scaling import balancing_scaling, scale_states
+from lmi.design.sof_exact_step import closed_loop_matrices, exact_sof_step
 from lmi.formulations.static_output_feedback import check_sof_models, multimodel_sof_lmi
 
 __all__ = [
@@ -65,12 +71,18 @@ __all__ = [
     "multimodel_static_output_feedback",
     "sof_start",
     "sof_step",
+    "exact_step",
+    "choose_step",
     "accept_step",
     "certify_models",
     "SOFStep",
 ]
 
 _STARTS = ("auto", "pof", "state-feedback")
+_STEPS = ("auto", "exact", "sdp")
+
+#: Relative tolerance of the certificate check of an exact step's guaranteed costs (rounding only).
+_EXACT_RTOL = 1e-8
 
 #: Relative regularization of the gramian that is the linearization point (C'C + eps I).
 _GRAMIAN_REGULARIZATION = 1e-9
@@ -94,18 +106,9 @@ def _from_loop_gain(plant, Fb):
     return np.linalg.solve(np.eye(plant.ncon) + Fb @ plant.D22, Fb) if np.any(plant.D22) else Fb
 
 
-def _closed(p: DiscretePeriodicSystem, Fb: np.ndarray):
-    return (
-        p.A + p.B2 @ Fb @ p.C2,
-        p.B1 + p.B2 @ Fb @ p.D21,
-        p.C1 + p.D12 @ Fb @ p.C2,
-        p.D11 + p.D12 @ Fb @ p.D21,
-    )
-
-
 def _cost(p: DiscretePeriodicSystem, Fb: np.ndarray) -> float:
     """Squared H2 norm of the loop with gain Fb (inf if unstable)."""
-    A, B, C, D = _closed(p, Fb)
+    A, B, C, D = closed_loop_matrices(p, Fb)
     return float(h2_norm(DiscretePeriodicSystem(A, B, C, D))) ** 2
 
 
@@ -207,6 +210,7 @@ def multimodel_static_output_feedback(
     balance: bool = True,
     step_order: int | None = None,
     time_budget: float | None = None,
+    step: str = "auto",
 ) -> LMIDesignResult:
     r"""One static output feedback ``u = F y`` with a certified H2 cost on several plants.
 
@@ -279,6 +283,17 @@ def multimodel_static_output_feedback(
     time_budget : float, optional
         Start no further step when the elapsed time plus the last step's duration would
         exceed this many seconds (``details["stopped"]`` says so).
+    step : {"auto", "exact", "sdp"}
+        How each convex step is solved.  ``"sdp"``: the SDP of
+        :func:`~lmi.formulations.static_output_feedback.multimodel_sof_lmi` by ``solver``
+        (on truncations with ``step_order``).  ``"exact"``: the same step's optimum by
+        :func:`lmi.design.sof_exact_step.exact_sof_step` on the full models (no solver, no
+        truncation; ``step_order`` must be None), every accepted gain with its certificates
+        (``details["history"][j]["certificates"]``: smallest relative eigenvalue of each LMI
+        family per model) and a guaranteed worst case that does not increase.  ``"auto"``:
+        ``"sdp"`` with ``step_order``, else ``"exact"`` when the full SDP's estimated memory
+        (:func:`lmi.backends.solvers.estimated_memory_of_blocks`) exceeds the available
+        memory, else ``"sdp"``.
 
     Returns
     -------
@@ -293,7 +308,10 @@ def multimodel_static_output_feedback(
         (:math:`\sqrt\gamma`), ``lmi_h2_models``, ``h2_models`` (certified, inf when
         unstable), ``h2`` (their maximum, non-increasing over accepted rows) and
         ``rejected``; ``details["start"]``, ``details["start_h2_models"]``,
-        ``details["stopped"]`` as in :func:`lmi_static_output_feedback`.
+        ``details["stopped"]`` as in :func:`lmi_static_output_feedback`; ``details["step"]``:
+        ``"exact"``, ``"sdp"`` or ``"sdp (truncated)"``; with the exact step every history
+        row has ``h2_guaranteed`` (:math:`\sqrt{\max_iv_i}`, non-increasing over accepted rows),
+        ``certificates`` and ``step_time_s``.
 
     Raises
     ------
@@ -314,6 +332,7 @@ def multimodel_static_output_feedback(
     max_iter = positive_integer("max_iter", max_iter)
     if step_order is not None:
         step_order = positive_integer("step_order", step_order)
+    step = choose_step(models, step, step_order)
     if time_budget is not None:
         instance("time_budget", time_budget, numbers.Real, "a positive number of seconds")
         time_budget = positive_number("time_budget", time_budget)
@@ -322,8 +341,29 @@ def multimodel_static_output_feedback(
     Fb, used = sof_start(plant, loops, start, constant=constant)
     run = _Iteration.at_start(Fb, [_cost(lp, Fb) for lp in loops], used)
     _iterate(run, loops, constant=constant, max_iter=max_iter, tol=tol, solver=solver, settings=settings,
-             balance=balance, step_order=step_order, time_budget=time_budget, t0=t0)
-    return _result(plant, models, loops, run, constant=constant, solver=solver, step_order=step_order, t0=t0)
+             balance=balance, step_order=step_order, time_budget=time_budget, t0=t0, step=step)
+    return _result(plant, models, loops, run, constant=constant, solver=solver, step_order=step_order, t0=t0, step=step)
+
+
+def choose_step(models, step: str, step_order: int | None) -> str:
+    """The step actually used: ``"exact"`` or ``"sdp"`` (``step`` of :func:`multimodel_static_output_feedback`).
+
+    Raises :class:`~periodic.errors.InvalidArgumentError` naming ``step`` for an unknown
+    name or for ``"exact"`` with a ``step_order`` (the exact step needs no truncation).
+    """
+    if step not in _STEPS:
+        raise InvalidArgumentError("step", f"must be one of {_STEPS}, got {step!r}")
+    if step == "exact" and step_order is not None:
+        raise InvalidArgumentError("step", "'exact' works on the full models; step_order is for step='sdp'")
+    if step != "auto":
+        return step
+    if step_order is not None:
+        return "sdp"
+    sizes = []
+    for p in models:
+        n, mw, pz = p.n_states, p.n_disturbances, p.n_performance
+        sizes += [2 * n + pz, mw + n + pz, n] * p.period
+    return "exact" if estimated_memory_of_blocks(sizes) > available_memory() else "sdp"
 
 
 @dataclass(frozen=True)
@@ -339,13 +379,14 @@ class SOFStep:
         the models the step was posed on).
     gamma : float
         The step's optimal value (:math:`\gamma`, or the single model's bound).
-    solution : SDPSolution
+    solution : SDPSolution or ExactSOFStep
+        The SDP solution, or the exact step (with its certificates).
     """
 
     F: np.ndarray
     bounds: list
     gamma: float
-    solution: SDPSolution
+    solution: object
 
 
 @dataclass
@@ -359,7 +400,7 @@ class _Iteration:
     start_h2: list
     history: list = field(default_factory=list)
     gamma: float | None = None
-    last: SDPSolution | None = None
+    last: object = None  # SDPSolution or ExactSOFStep of the last step
     stopped: str = "max_iter"
 
     @classmethod
@@ -371,7 +412,8 @@ class _Iteration:
                 "design needs a gain that stabilizes every model"
             )
         start_h2 = [math.sqrt(j) for j in J]
-        history = [{"iteration": 0, "lmi_h2": None, "lmi_h2_models": None, "h2_models": list(start_h2), "h2": max(start_h2)}]
+        history = [{"iteration": 0, "lmi_h2": None, "lmi_h2_models": None, "h2_models": list(start_h2), "h2": max(start_h2),
+                    "h2_guaranteed": max(start_h2)}]
         return cls(Fb, list(J), list(J), used, start_h2, history)
 
 
@@ -438,7 +480,7 @@ def linearization_point(p: DiscretePeriodicSystem, Fb: np.ndarray) -> np.ndarray
     The tiny :math:`\epsilon` (1e-9 relative to :math:`C_{cl}^TC_{cl}`) keeps :math:`\bar P_k`
     positive definite when some states are unobserved.
     """
-    A, _, C, _ = _closed(p, Fb)
+    A, _, C, _ = closed_loop_matrices(p, Fb)
     CtC = _tr(C) @ C
     eps = _GRAMIAN_REGULARIZATION * max(1.0, float(np.max(np.abs(CtC))))
     return periodic_lyapunov_reverse(A, CtC + eps * np.eye(p.n_states))
@@ -460,6 +502,17 @@ def sof_step(step_models, Fb: np.ndarray, *, constant: bool, solver: str, settin
     return SOFStep(Fnew, bounds, gam, sol)
 
 
+def exact_step(step_models, Fb: np.ndarray, *, constant: bool) -> SOFStep:
+    """One exact convex step (:func:`lmi.design.sof_exact_step.exact_sof_step`) at the gramians of Fb.
+
+    Raises :class:`~periodic.errors.SelfCheckError` when a certificate fails, or the errors of
+    the exact step.
+    """
+    Pbars = [linearization_point(ps, Fb) for ps in step_models]
+    ex = exact_sof_step(step_models, Pbars, Fb, constant=constant)
+    return SOFStep(ex.F, list(ex.values), ex.gamma, ex)
+
+
 def accept_step(J: list, Jnew: list) -> tuple[bool, float]:
     """Whether a step is accepted (every model stable, worst case not increased) and its decrease.
 
@@ -472,8 +525,13 @@ def accept_step(J: list, Jnew: list) -> tuple[bool, float]:
     return True, (worst - worst_new) / worst
 
 
-def _iterate(run: _Iteration, loops, *, constant, max_iter, tol, solver, settings, balance, step_order, time_budget, t0):
-    """The convex steps, from ``run``'s start gain; updates ``run`` in place (module docstring)."""
+def _iterate(run: _Iteration, loops, *, constant, max_iter, tol, solver, settings, balance, step_order, time_budget, t0,
+             step="sdp"):
+    r"""The convex steps, from ``run``'s start gain; updates ``run`` in place (module docstring).
+
+    An exact step is accepted only if, besides the certified worst case, its guaranteed worst
+    case :math:`\max_iv_i` does not increase.
+    """
     scaled = _step_models(loops, run.Fb, balance=balance, step_order=None) if step_order is None else None
     step_time = 0.0
     for it in range(1, int(max_iter) + 1):
@@ -483,29 +541,37 @@ def _iterate(run: _Iteration, loops, *, constant, max_iter, tol, solver, setting
         ts = time.perf_counter()
         try:
             models = scaled if step_order is None else _step_models(loops, run.Fb, balance=balance, step_order=step_order)
-            step = sof_step(models, run.Fb, constant=constant, solver=solver, settings=settings)
+            if step == "exact":
+                new = exact_step(models, run.Fb, constant=constant)
+            else:
+                new = sof_step(models, run.Fb, constant=constant, solver=solver, settings=settings)
         except (NumericalError, MemoryError, np.linalg.LinAlgError) as exc:
             if run.last is None:
                 raise
             run.stopped = f"step {it} failed ({type(exc).__name__}: {exc}); the result is the last certified gain"
             return
-        Jnew = [_cost(lp, step.F) for lp in loops]
-        run.history.append(
-            {
-                "iteration": it,
-                "lmi_h2": math.sqrt(max(step.gamma, 0.0)),
-                "lmi_h2_models": [math.sqrt(max(w, 0.0)) for w in step.bounds],
-                "h2_models": [math.sqrt(j) for j in Jnew],
-                "h2": math.sqrt(max(Jnew)),
-            }
-        )
-        run.last = step.solution
+        Jnew = [_cost(lp, new.F) for lp in loops]
+        row = {
+            "iteration": it,
+            "lmi_h2": math.sqrt(max(new.gamma, 0.0)),
+            "lmi_h2_models": [math.sqrt(max(w, 0.0)) for w in new.bounds],
+            "h2_models": [math.sqrt(j) for j in Jnew],
+            "h2": math.sqrt(max(Jnew)),
+        }
+        if step == "exact":
+            row["h2_guaranteed"] = math.sqrt(max(new.gamma, 0.0))
+            row["certificates"] = [c.summary() for c in new.solution.certificates]
+            row["step_time_s"] = new.solution.time_s
+        run.history.append(row)
+        run.last = new.solution
         accepted, decrease = accept_step(run.J, Jnew)
+        if accepted and step == "exact":
+            accepted = new.gamma <= max(run.bounds) * (1 + 1e-9)
         if not accepted:
             run.history[-1]["rejected"] = True
             run.stopped = "no decrease"
             return
-        run.Fb, run.J, run.bounds, run.gamma = step.F, Jnew, step.bounds, step.gamma
+        run.Fb, run.J, run.bounds, run.gamma = new.F, Jnew, new.bounds, new.gamma
         step_time = time.perf_counter() - ts
         if decrease < tol:
             run.stopped = "converged"
@@ -558,11 +624,12 @@ def certify_models(models, F: np.ndarray, J: list, bounds: list, *, exact: bool,
     return rows
 
 
-def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_order, t0) -> LMIDesignResult:
+def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_order, t0, step="sdp") -> LMIDesignResult:
     """Certify the final gain and assemble the result (the report of the iteration)."""
     F = _from_loop_gain(plant, run.Fb)
-    exact = step_order is None or all(lp.n_states <= step_order for lp in loops)
-    rows = certify_models(models, F, run.J, run.bounds, exact=exact, rtol=CERTIFICATE_RTOL[solver])
+    exact = step == "exact" or step_order is None or all(lp.n_states <= step_order for lp in loops)
+    rtol = _EXACT_RTOL if step == "exact" else CERTIFICATE_RTOL[solver]
+    rows = certify_models(models, F, run.J, run.bounds, exact=exact, rtol=rtol)
     for row, h2 in zip(rows, run.start_h2):
         row["h2_start"] = h2
     closed = static_output_feedback_loop(plant, F)
@@ -571,7 +638,7 @@ def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_ord
     report = last.report() if last is not None else {"name": solver, "status": "no step"}
     report["iterations_outer"] = len(run.history) - 1
     report["time_s"] = time.perf_counter() - t0
-    report["formulation"] = last.sizes.get("name", "") if last is not None else ""
+    report["formulation"] = report.get("sizes", {}).get("name", "")
     objective = math.sqrt(max(run.gamma, 0.0)) if run.gamma is not None and exact else math.sqrt(max(run.J))
     details = {
         "start": run.start,
@@ -586,6 +653,7 @@ def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_ord
             f"guaranteed costs hold for the {step_order}-state truncations; full models: Lyapunov certificate"
         ),
         "step_order": step_order,
+        "step": "sdp (truncated)" if not exact else step,
         "history": run.history,
         "stopped": run.stopped,
     }

@@ -97,9 +97,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic.errors import InvalidArgumentError
+from periodic.validation import positive_number
 
 from lmi.formulations.state_feedback import check_synthesis_plant, compressed_output
-from lmi.problem import LMI, SDP, Affine, Linear, Term, Variable, trace
+from lmi.problem import LMI, SDP, Linear, Variable, scalar_identity, trace
 
 __all__ = [
     "HinfStateFeedbackLMI",
@@ -128,16 +129,6 @@ def check_max_multiplier(value) -> float:
     if not (math.isfinite(r) and r > 0):
         raise InvalidArgumentError("max_multiplier", f"must be a positive number, got {value!r}")
     return r
-
-
-def _scalar_identity(g: Variable, p: int) -> Affine:
-    """:math:`g I_p` for a 1 x 1 variable g (p rank-one terms, kept sparse)."""
-    terms = []
-    for i in range(p):
-        e = np.zeros((p, 1))
-        e[i, 0] = 1.0
-        terms.append(Term(g, e, e.T))
-    return Affine(np.zeros((p, p)), tuple(terms))
 
 
 def _compressed_z(C1, D12, D11):
@@ -192,7 +183,7 @@ def bounded_real_synthesis_lmis(plant, Q, Y, g) -> tuple[LMI, ...]:
     A, B1, B2 = p.A, p.B1, p.B2
     Cz, Dz, Ez = _compressed_z(p.C1, p.D12, p.D11)
     pz = Cz.shape[1]
-    gI = _scalar_identity(g, pz) if isinstance(g, Variable) else float(g) * np.eye(pz)
+    gI = scalar_identity(g, pz) if isinstance(g, Variable) else float(g) * np.eye(pz)
     lmis = []
     for k in range(N):
         Qn = Q[(k + 1) % N]
@@ -228,18 +219,6 @@ class HinfStateFeedbackLMI:
         if self.g is None:
             return float(self.gamma_fixed)
         return math.sqrt(max(float(np.asarray(values[self.g]).reshape(())), 0.0))
-
-
-def _positive_level(name: str, value) -> float:
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(name, f"must be a positive number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InvalidArgumentError(name, f"must be a positive number, got {value!r}")
-    return v
 
 
 def hinf_state_feedback_lmi(plant, *, gamma: float | None = None, max_multiplier: float | None = None) -> HinfStateFeedbackLMI:
@@ -278,7 +257,7 @@ def hinf_state_feedback_lmi(plant, *, gamma: float | None = None, max_multiplier
         objective = trace(g)
         gfix = None
     else:
-        gfix = _positive_level("gamma", gamma)
+        gfix = positive_number("gamma", gamma)
         g = None
         level = gfix**2
         objective = Linear()
@@ -320,8 +299,6 @@ def mixed_h2_hinf_lmi(plant, gamma_max: float, *, max_multiplier: float | None =
     .. math::
 
         \min \sum_k\operatorname{tr}W_k + \sum_k\|D_{11k}\|_F^2\quad\text{s.t.}\quad
-        \begin{bmatrix}Q_{k^+} - B_{1k}B_{1k}^T & A_kQ_k + B_{2k}Y_k\\ \star & Q_k\end{bmatrix}
-        \succeq 0,\
         \begin{bmatrix}W_k & \tilde C_{1k}Q_k + \tilde D_{12k}Y_k\\ \star & Q_k\end{bmatrix}
         \succeq 0,\
         \mathcal H_k(Q, Y, \gamma_{\max}^2) \succeq 0,
@@ -333,6 +310,12 @@ def mixed_h2_hinf_lmi(plant, gamma_max: float, *, max_multiplier: float | None =
     point certifies both :math:`\|T_{zw}\|_2^2 \le` objective and
     :math:`\|T_{zw}\|_\infty \le \gamma_{\max}` for :math:`K_k = Y_kQ_k^{-1}`.
 
+    The H2 controllability inequality
+    :math:`\begin{bmatrix}Q_{k^+} - B_{1k}B_{1k}^T & A_kQ_k + B_{2k}Y_k\\ \star & Q_k\end{bmatrix}\succeq 0`
+    is not posed: it is the Schur complement (on the identity block) of the principal
+    submatrix of :math:`\mathcal H_k` in its first three block rows and columns, so it holds at
+    every feasible point, and a redundant constraint only makes the dual degenerate.
+
     Parameters
     ----------
     plant : DiscretePeriodicSystem
@@ -343,9 +326,8 @@ def mixed_h2_hinf_lmi(plant, gamma_max: float, *, max_multiplier: float | None =
         Bound on the closed-loop Floquet multipliers (:func:`multiplier_region_lmis`).
     """
     p = check_synthesis_plant(plant)
-    gmax = _positive_level("gamma_max", gamma_max)
+    gmax = positive_number("gamma_max", gamma_max)
     N, n, m = p.period, p.n_states, p.ncon
-    A, B1, B2 = p.A, p.B1, p.B2
     C1, D12 = compressed_output(p.C1, p.D12)
     pz = C1.shape[1]
     Q = tuple(Variable.sym(f"Q[{k}]", n) for k in range(N))
@@ -353,14 +335,12 @@ def mixed_h2_hinf_lmi(plant, gamma_max: float, *, max_multiplier: float | None =
     W = tuple(Variable.sym(f"W[{k}]", pz) for k in range(N))
     lmis = []
     for k in range(N):
-        Qn = Q[(k + 1) % N]
-        lmis.append(LMI.from_blocks(f"dynamics[{k}]", [[Qn - B1[k] @ B1[k].T, A[k] @ Q[k] + B2[k] @ Y[k]], [None, Q[k]]]))
         lmis.append(LMI.from_blocks(f"output[{k}]", [[W[k], C1[k] @ Q[k] + D12[k] @ Y[k]], [None, Q[k]]]))
     lmis += bounded_real_synthesis_lmis(p, Q, Y, gmax**2)
     r = None
     if max_multiplier is not None:
         r = check_max_multiplier(max_multiplier)
-        lmis += multiplier_region_lmis(A, B2, Q, Y, r)
+        lmis += multiplier_region_lmis(p.A, p.B2, Q, Y, r)
     objective = sum((trace(w) for w in W), Linear(float(np.sum(p.D11 * p.D11))))
     name = f"periodic mixed H2/H-infinity state feedback (shared Q), gamma_max = {gmax:g}"
     if r is not None:

@@ -58,7 +58,7 @@ from periodic.errors import InvalidArgumentError
 from periodic.systems import DiscretePeriodicSystem
 from periodic.validation import instance
 
-from lmi.problem import LMI, SDP, Linear, Variable, trace
+from lmi.problem import LMI, SDP, Linear, Variable, scalar_identity, trace
 
 __all__ = ["OutputFeedbackLMI", "check_output_feedback_plant", "output_feedback_lmi", "output_feedback_backoff_sdp"]
 
@@ -188,7 +188,7 @@ def output_feedback_backoff_sdp(lmi: OutputFeedbackLMI, optimum: float, backoff:
     """
     n, N = lmi.X[0].shape[0], len(lmi.X)
     t = Variable.sym("margin", 1)
-    tI = _scaled_identity(t, n)
+    tI = scalar_identity(t, n)
     extra = [LMI.from_blocks(f"margin[{k}]", [[lmi.X[k] - tI, np.eye(n)], [None, lmi.Y[k]]]) for k in range(N)]
     cost = (1 + backoff) * optimum - sum((trace(w) for w in lmi.W), Linear())
     sdp = SDP(
@@ -200,8 +200,3 @@ def output_feedback_backoff_sdp(lmi: OutputFeedbackLMI, optimum: float, backoff:
     )
     return sdp, t
 
-
-def _scaled_identity(t: Variable, n: int):
-    """The affine expression :math:`tI_n` of a 1 x 1 variable t (n rank-one terms)."""
-    E = np.eye(n)
-    return sum((E[:, i : i + 1] @ t @ E[i : i + 1, :] for i in range(n)), np.zeros((n, n)))

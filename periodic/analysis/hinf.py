@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.optimize import minimize_scalar
 
 from periodic.analysis.floquet import floquet
 from periodic.equations.discrete_lyapunov import periodic_lyapunov_reverse
@@ -749,6 +750,35 @@ def _discrete_certificate(A, B, C, D, gamma, rho_open):
 # -- discrete: the algorithm ---------------------------------------------------------------
 
 
+def _refine_peak(sigma, gl: float, theta_l: float, bracket, logs_A: np.ndarray) -> tuple[float, float]:
+    r"""Raise the attained gain by a local maximization of :math:`\sigma_{\max}` around :math:`\theta_{lb}`.
+
+    Near the peak the two unit-circle eigenvalues of the level pencil coalesce into a
+    double one, whose computed position is only accurate to about
+    :math:`\sqrt{\epsilon_{mach}\,\kappa}`; on a sharp (lightly damped) peak the midpoint
+    rule then stops with :math:`\gamma_{lb}` short of :math:`\gamma^\star` by more than rtol
+    (measured: 1.1e-8 on the (28, 44) benchmark plant, where the level pencil placed the
+    coalescing pair 1e-2 off the circle).  A bounded Brent search
+    (:func:`scipy.optimize.minimize_scalar`) of :math:`-\sigma_{\max}(\theta)` on the last
+    bracket of the level set (or, without one, on the half-distance to the nearest Floquet
+    angle, at most 0.05 rad) repairs this; the result is kept only if it is larger, so the
+    lower bound stays attained and the search never lowers it.
+    """
+    if bracket is None:
+        others = np.abs(np.abs(logs_A.imag) - theta_l)
+        others = others[others > 1e-12]
+        half = min(0.05, 0.5 * float(np.min(others))) if others.size else 0.05
+        bracket = (theta_l - half, theta_l + half)
+    lo, hi = max(0.0, bracket[0]), min(math.pi, bracket[1])
+    if not hi > lo:
+        return gl, theta_l
+    res = minimize_scalar(lambda t: -sigma(t), bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-13 * max(1.0, theta_l), "maxiter": 200})
+    if -res.fun > gl:
+        return float(-res.fun), float(res.x)
+    return gl, theta_l
+
+
 def discrete_hinf_norm(
     system: DiscretePeriodicSystem,
     *,
@@ -777,7 +807,10 @@ def discrete_hinf_norm(
        consecutive points of :math:`\{0, \theta_1, \dots, \pi\}` and the largest value becomes
        the new :math:`\gamma_{lb}`; this converges quadratically;
     3. it stops when the level has no unit-circle eigenvalue, or the midpoints no longer raise
-       :math:`\gamma_{lb}` (by more than rtol/100: rounding near a tangency);
+       :math:`\gamma_{lb}` (by more than rtol/100: rounding near a tangency); a bounded Brent
+       maximization of :math:`\sigma_{\max}` on the last bracket then raises
+       :math:`\gamma_{lb}` to the local peak (:func:`_refine_peak`: near a sharp peak the
+       coalescing pencil eigenvalues are only accurate to about :math:`\sqrt{\epsilon\kappa}`);
     4. the upper bound :math:`\gamma_u = (1 + w)\gamma_{lb}` with w = 2 rtol (the level just
        found free of unit-circle eigenvalues) is proved by :class:`BoundedRealCertificate`;
        if that fails, w is doubled (up to 1e-4), continuing the level set from any such level
@@ -877,27 +910,33 @@ def discrete_hinf_norm(
     d_norm = max(float(np.linalg.norm(D[k], 2)) for k in range(N))
 
     def level_set(gl, theta_l, start_level=None):
-        """Level-set iterations from gamma_lb = gl; returns (gl, theta_l, iterations, level)."""
+        """Level-set iterations from gamma_lb = gl, then :func:`_refine_peak`.
+
+        Returns (gl, theta_l, iterations)."""
         level = start_level
+        bracket = None
         for it in range(1, max_iterations + 1):
             if level is None:
                 level = max(gl, d_norm) * (1.0 + 2.0 * rtol)
             angles = _circle_angles(_chain_log_eigenvalues(*level_pencil_chain(A, B, C, D, level)), circle_tol)
             if angles.size == 0:
-                return gl, theta_l, it, level
+                break
             pts = np.unique(np.concatenate([[0.0], angles, [math.pi]]))
             mids = 0.5 * (pts[:-1] + pts[1:])
             values = np.array([resp.sigma(t) for t in mids])
             j = int(np.argmax(values))
             improved = values[j] > gl * (1.0 + 0.01 * rtol)
             if values[j] > gl:
-                gl, theta_l = float(values[j]), float(mids[j])
+                gl, theta_l, bracket = float(values[j]), float(mids[j]), (float(pts[j]), float(pts[j + 1]))
             if not improved:
-                return gl, theta_l, it, None
+                break
             level = None
-        return gl, theta_l, max_iterations, None
+        else:
+            it = max_iterations
+        gl, theta_l = _refine_peak(resp.sigma, gl, theta_l, bracket, logs_A)
+        return gl, theta_l, it
 
-    gl, theta_l, iterations, clear = level_set(gl, theta_l)
+    gl, theta_l, iterations = level_set(gl, theta_l)
     t_search = time.perf_counter() - t0
     # Certificate levels: the level already seen free of unit-circle eigenvalues first,
     # then wider ones.  A level whose certificate fails but that shows crossings is below
@@ -909,7 +948,7 @@ def discrete_hinf_norm(
         cert = _discrete_certificate(A, B, C, D, level, rho)
         if cert is not None:
             break
-        new_gl, new_theta, more, _ = level_set(gl, theta_l, start_level=level)
+        new_gl, new_theta, more = level_set(gl, theta_l, start_level=level)
         iterations += more
         if new_gl > gl:
             gl, theta_l = new_gl, new_theta

@@ -59,6 +59,7 @@ The reverse equation is the forward equation of the time-reversed, transposed da
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,7 @@ from scipy.linalg import lapack
 
 from periodic.errors import InvalidArgumentError, NumericalError, SelfCheckError
 from periodic.linalg.reduction import pencil_log_eigenvalues
+from periodic.validation import boolean
 
 __all__ = [
     "periodic_lyapunov_forward",
@@ -237,8 +239,12 @@ def _generator(A: np.ndarray, G: np.ndarray) -> np.ndarray:
     if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(W))):
         raise NumericalError("generator method: the monodromy or its forcing overflowed")
     try:
-        # scipy's orientation: Phi X Phi^H - X + W = 0.
-        S0 = sla.solve_discrete_lyapunov(Phi, W)
+        # scipy's orientation: Phi X Phi^H - X + W = 0.  Its ill-conditioning warning is
+        # silenced: every solution is residual-checked (_checked), and "auto" then falls
+        # back to the cyclic method.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            S0 = sla.solve_discrete_lyapunov(Phi, W)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise NumericalError(f"generator method: the Lyapunov equation of the monodromy failed ({exc})") from None
     S = np.empty((N, n, n))
@@ -384,11 +390,12 @@ def _attempt(solver, name: str, A, G, tol: float, fallback: str | None = None):
     return S, report, _inaccurate(report)
 
 
-def _solve_forward(A, G, method: str, tol: float) -> tuple[np.ndarray, LyapunovReport]:
+def _solve_forward(A, G, method: str, tol: float, screen: bool = True) -> tuple[np.ndarray, LyapunovReport]:
     N, n, _ = A.shape
     if n == 0:
         return _checked(A, G, np.zeros_like(G), "generator" if method == "auto" else method, tol)
-    _check_reciprocal(A)
+    if screen:
+        _check_reciprocal(A)
     fallback = None
     if method in ("auto", "generator"):
         try:
@@ -413,7 +420,7 @@ def _solve_forward(A, G, method: str, tol: float) -> tuple[np.ndarray, LyapunovR
 
 
 def periodic_lyapunov_forward(
-    A, G, *, method: str = "auto", tol: float = 1e-10, return_info: bool = False
+    A, G, *, method: str = "auto", tol: float = 1e-10, return_info: bool = False, screen: bool = True
 ) -> np.ndarray | tuple[np.ndarray, LyapunovReport]:
     r"""Solve the forward (reachability) DPLE :math:`\sigma S = A S A^T + G`.
 
@@ -439,6 +446,11 @@ def periodic_lyapunov_forward(
         asymmetry of the raw solution; ``numpy.inf`` only reports.
     return_info : bool
         Also return a :class:`LyapunovReport`.
+    screen : bool
+        Refuse a pair of reciprocal multipliers before solving (default; one periodic pencil
+        reduction).  ``False`` skips it for a caller that knows A to be stable (a certified
+        contraction, as inside the exact SOF step of :mod:`lmi.design.sof_exact_step`): the
+        residual check still rejects an inaccurate solution.
 
     Returns
     -------
@@ -472,12 +484,12 @@ def periodic_lyapunov_forward(
     True
     """
     A, G = _validate(A, G, "A", "G", method, tol)
-    S, report = _solve_forward(A, G, method, tol)
+    S, report = _solve_forward(A, G, method, tol, boolean("screen", screen))
     return (S, report) if return_info else S
 
 
 def periodic_lyapunov_reverse(
-    A, Q, *, method: str = "auto", tol: float = 1e-10, return_info: bool = False
+    A, Q, *, method: str = "auto", tol: float = 1e-10, return_info: bool = False, screen: bool = True
 ) -> np.ndarray | tuple[np.ndarray, LyapunovReport]:
     r"""Solve the reverse (observability) DPLE :math:`P = A^T \sigma P A + Q`.
 
@@ -494,7 +506,7 @@ def periodic_lyapunov_reverse(
     A : array_like, shape (N, n, n)
     Q : array_like, shape (N, n, n)
         Symmetric.
-    method, tol, return_info
+    method, tol, return_info, screen
         As in :func:`periodic_lyapunov_forward`; the report's residual k refers to
         equation k above.
 
@@ -511,7 +523,7 @@ def periodic_lyapunov_reverse(
     """
     A, Q = _validate(A, Q, "A", "Q", method, tol)
     N = A.shape[0]
-    S, report = _solve_forward(A[::-1].transpose(0, 2, 1).copy(), Q[::-1].copy(), method, tol)
+    S, report = _solve_forward(A[::-1].transpose(0, 2, 1).copy(), Q[::-1].copy(), method, tol, boolean("screen", screen))
     P = S[(N - np.arange(N)) % N]
     residuals = report.residuals[::-1].copy()
     residuals.setflags(write=False)

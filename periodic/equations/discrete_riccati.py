@@ -38,6 +38,7 @@ stable basis and the asymmetry of the subspace solution before symmetrization.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -493,7 +494,11 @@ def _newton_correction(A, B, K, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
         Phi = (a + b @ k) @ Phi
     if not (np.all(np.isfinite(Phi)) and np.linalg.norm(Phi) < 1.0 / np.sqrt(_EPS)):
         return Y
-    D = sla.solve_discrete_lyapunov(Phi.T, Y - X)
+    with warnings.catch_warnings():
+        # near-marginal loops (an H-infinity level close to the norm) make this Stein equation
+        # ill conditioned; the step is only an accelerator and its result is verified
+        warnings.simplefilter("ignore", sla.LinAlgWarning)
+        D = sla.solve_discrete_lyapunov(Phi.T, Y - X)
     if not np.all(np.isfinite(D)):
         return Y
     return X + 0.5 * (D + D.T)

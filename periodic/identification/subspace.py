@@ -206,7 +206,7 @@ _TRCON = getattr(lapack, "dtrcon", None)
 
 
 def _triangular_rcond(L: np.ndarray) -> float:
-    """Reciprocal 1-norm condition number of the lower triangle of ``L``.
+    r"""Reciprocal 1-norm condition number of the lower triangle of ``L``.
 
     LAPACK ``dtrcon`` where SciPy has it (>= 1.15); on older SciPy the exact value
     :math:`1/(\|L\|_1\|L^{-1}\|_1)` from the triangular inverse (O(n^3), like the

@@ -11,17 +11,23 @@ parameter ranges mean for it.  Design options (the others go to the plant):
 * ``steps=N`` -- samples per period when a continuous plant must be discretized
   (exact ZOH, :func:`periodic.transforms.discretize.zoh_discretize`) for a discrete-only method;
 * LMI methods (their options: :data:`studio.methods.lmi_methods.LMI_METHODS`):
-  ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``, ``form=riccati|dual``,
+  ``solver=auto|clarabel|clarabel-cvxpy|cvxopt|scs|structured``, ``form=riccati|dual``,
   ``max_control_variance=v``, ``per_step=true`` (``lmi``), ``segments=S`` (``lmi-lifted``),
-  ``start=...``, ``max_iter=...``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``),
-  ``gamma=G`` (``hinf``: level to achieve; ``h2-hinf``: the H-infinity bound, required),
-  ``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``: closed-loop Floquet multipliers in
-  ``|mu| <= r``).
+  ``start=...``, ``max_iter=...``, ``step=auto|exact|sdp``, ``step_order=r``, ``time_budget=s`` (``pof-lmi``),
+  ``gamma=G`` (``hinf``, ``hinf-output``: level to achieve; ``h2-hinf``: the H-infinity
+  bound, required), ``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``, ``hinf-output``:
+  closed-loop Floquet multipliers in ``|mu| <= r``).
 
 ``robust-lmi`` takes the polytope from plant parameters given as ranges,
 ``--param alpha=0.8:1.2 --param beta=0.5:2``: the vertices are the plants at all corners
-of the box, and the nominal plant is the one at its centre; the gain is then checked on
-a grid of the box (:func:`lmi.design.box_check.check_box`, ``box_points`` per axis).
+of the box, and the nominal plant is the one at its centre.  The LMI's cost holds at the
+corners only (the *corner guarantee*).  By default the gain is then *proved* on the whole
+box by the cell certificate (:func:`lmi.design.box_certificate.certify_box`) when the
+plant is a mass/damping family -- its module has a ``mechanical_model()`` whose
+``to_state_space(alpha, beta)`` is the plant and the ranges are in ``alpha``/``beta``
+(:func:`mechanical_family`); otherwise, or with ``box_points`` given, it is checked on a
+grid (:func:`lmi.design.box_check.check_box`, ``box_points`` per axis; no proof between
+the points).
 ``pof-lmi`` with ranges is the multi-model static output feedback over the centre and
 the corners.
 
@@ -43,9 +49,12 @@ from periodic.validation import integer
 from studio.methods.lmi_methods import LMI_METHODS
 
 __all__ = [
-    "Method", "METHODS", "DESIGN_OPTIONS", "split_params", "robust_box", "run_design", "run", "print_result",
-    "save_design", "load_design",
+    "Method", "METHODS", "DESIGN_OPTIONS", "split_params", "robust_box", "mechanical_family", "run_design", "run",
+    "print_result", "save_design", "load_design",
 ]
+
+#: Plant parameters that the cell certificate covers (mass and damping scalings).
+_CERTIFIED_PARAMETERS = ("alpha", "beta")
 
 #: Options every LMI method accepts besides its own (``LMI_METHODS``).
 _LMI_COMMON = frozenset({"solver", "steps"})
@@ -110,6 +119,7 @@ METHODS: dict[str, Method] = {
         _lmi("robust-lmi", "H2 guaranteed cost over a box of plant parameters (ranges LO:HI)", False, "polytope"),
         _lmi("hinf", "H-infinity state feedback, cyclic bounded-real LMI (gamma=G: achieve G; default minimal)", False),
         _lmi("h2-hinf", "mixed H2/H-infinity state feedback: H2 bound under H-infinity <= gamma=G", False),
+        _lmi("hinf-output", "H-infinity dynamic output feedback, periodic bounded-real LMIs (gamma=G: achieve G)", True),
     )
 }
 
@@ -142,6 +152,53 @@ def robust_box(plant_params: dict) -> tuple[dict, list[dict], dict, dict]:
     centre = dict(fixed, **{k: 0.5 * (lo + hi) for k, (lo, hi) in ranges.items()})
     corners = [dict(fixed, **dict(zip(ranges, combo))) for combo in itertools.product(*ranges.values())]
     return centre, corners, ranges, fixed
+
+
+def mechanical_family(plant: str, ranges: dict, fixed: dict):
+    """The mechanical model whose ``to_state_space(alpha, beta)`` is ``plant``, for the cell certificate.
+
+    Returns ``(model, box, reason)``: the :class:`~periodic.systems.MechanicalSystem` and the
+    box ``{"alpha": (lo, hi), "beta": (lo, hi)}`` (a fixed value as a zero-width range), or
+    ``(None, None, reason)`` when the certificate does not apply: ranges in other
+    parameters, a plant file, a plant module without ``mechanical_model()``, or a plant
+    that differs from ``mechanical_model(**other parameters).to_state_space(alpha, beta)``
+    (compared at the box centre on a time grid).
+    """
+    import inspect
+
+    from plants.loader import resolve
+    from studio.plant_loader import load_plant
+
+    other = sorted(set(ranges) - set(_CERTIFIED_PARAMETERS))
+    if other:
+        return None, None, f"ranges in {', '.join(other)}: the cell certificate covers alpha (mass) and beta (damping) only"
+    if Path(plant).suffix.lower() in (".npz", ".json"):
+        return None, None, "a plant file has no mechanical (M, D, S) model"
+    module = inspect.getmodule(resolve(plant))
+    make = getattr(module, "mechanical_model", None)
+    if not callable(make):
+        return None, None, f"{getattr(module, '__name__', plant)} has no mechanical_model()"
+    rest = {k: v for k, v in fixed.items() if k not in _CERTIFIED_PARAMETERS}
+    try:
+        model = make(**rest)
+    except (TypeError, ValueError) as exc:
+        return None, None, f"mechanical_model({', '.join(rest)}) failed: {exc}"
+    box = {}
+    for name in _CERTIFIED_PARAMETERS:
+        value = ranges.get(name, fixed.get(name, 1.0))
+        box[name] = tuple(float(v) for v in value) if isinstance(value, tuple) else (float(value), float(value))
+    centre = {name: 0.5 * sum(b) for name, b in box.items()}
+    params = dict(fixed, **{k: v for k, v in centre.items() if k in ranges or k in fixed})
+    system, model_system = load_plant(plant, params), model.to_state_space(**centre)
+    t = np.linspace(0.0, model_system.period, 17)
+    same = isinstance(system, ContinuousPeriodicSystem) and system.period == model_system.period and all(
+        np.shape(getattr(system, f)(t)) == np.shape(getattr(model_system, f)(t))
+        and np.allclose(getattr(system, f)(t), getattr(model_system, f)(t), rtol=1e-12, atol=0.0)
+        for f in ("A", "B", "C", "D")
+    ) and system.ncon == model_system.ncon
+    if not same:
+        return None, None, f"{plant} is not mechanical_model().to_state_space(alpha, beta)"
+    return model, box, None
 
 
 def split_params(params: dict) -> tuple[dict, dict]:
@@ -222,8 +279,9 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
         Plant parameters and design options (:func:`split_params`); plant parameters
         given as ranges ``"LO:HI"`` define a box (``robust-lmi``, ``pof-lmi``).
     box_points : int, optional
-        ``robust-lmi``: grid points per box axis of the check of the gain (default 4;
-        0 = corners only).
+        ``robust-lmi``: check the gain on a grid of this many points per box axis instead
+        of proving it with the cell certificate (0 = corners only).  Default: the cell
+        certificate where it applies (:func:`mechanical_family`), else a 4-point grid.
     save : path, optional
         Write the controller there (:func:`save_design`).
 
@@ -231,7 +289,13 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
     -------
     dict
         :meth:`periodic.design.certificate.DesignResult.to_dict` plus ``plant`` (and
-        ``saved``); a robust design's grid check is ``details["box_check"]``; when the
+        ``saved``); a robust design adds ``box`` = {``certified`` (the whole box proved),
+        ``h2_bound`` (certified on the whole box, else null), ``unproved_cells``,
+        ``corner_guarantee`` (the LMI's cost, proved at the corners only), ``check``
+        ("cell certificate" | "grid" | "corners")}, the certificate as ``box_certificate``
+        (:meth:`lmi.design.box_certificate.BoxCertificate.to_dict`; null with
+        ``box_certificate_reason`` when it does not apply) and a grid check as
+        ``details["box_check"]``; when the
         open-loop H2 norm is undefined, ``h2_open_loop_reason`` says why
         (:func:`periodic.analysis.h2.h2_undefined_reason`).
     """
@@ -241,14 +305,14 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
     options, plant_params = split_params(dict(params or {}))
     if box_points is not None and spec.ranges != "polytope":
         raise InvalidArgumentError("--box-points", "applies to --method robust-lmi only")
-    points = 4 if box_points is None else integer("points", box_points)
-    if points != 0 and points < 2:
+    points = None if box_points is None else integer("points", box_points)
+    if points is not None and points != 0 and points < 2:
         raise InvalidArgumentError("--box-points", f"must be 0 or at least 2, got {points}")
     ranged = _ranged(plant_params)
     if ranged and spec.ranges is None:
         name = ranged[0]
         raise InvalidArgumentError("--param", f"{name}={plant_params[name]}: ranges LO:HI apply to robust-lmi and pof-lmi only")
-    box = fixed = None
+    box = fixed = ranges = None
     if spec.ranges == "polytope" or (spec.ranges == "models" and ranged):
         centre, corners, ranges, fixed = robust_box(plant_params)
         system = load_plant(plant, centre)
@@ -257,13 +321,27 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
     else:
         system = load_plant(plant, plant_params)
     result = run_design(system, method, options)
-    if box is not None and points:
-        from lmi.design.box_check import check_box
+    certificate = reason = None
+    if box is not None:
+        model = None
+        if points is None:
+            model, cert_box, reason = mechanical_family(plant, ranges, fixed)
+        else:
+            reason = "--box-points given: grid check" if points else "--box-points 0: corners only"
+        if model is not None:
+            from lmi.design.box_certificate import certify_box
 
-        check = check_box(lambda **p: load_plant(plant, p), box, result.controller["K"], points=points, fixed=fixed)
-        result = dataclasses.replace(result, box_check=check)
+            certificate = certify_box(model, cert_box, result.controller["K"])
+        grid = 4 if points is None else points
+        if certificate is None and grid:
+            from lmi.design.box_check import check_box
+
+            check = check_box(lambda **p: load_plant(plant, p), box, result.controller["K"], points=grid, fixed=fixed)
+            result = dataclasses.replace(result, box_check=check)
     doc = result.to_dict()
     doc["plant"] = plant
+    if box is not None:
+        doc.update(_box_summary(result, certificate, reason))
     if doc.get("h2_open_loop") is None:
         from periodic.analysis.h2 import h2_undefined_reason
 
@@ -271,6 +349,23 @@ def run(plant: str, method: str, params: dict | None = None, *, box_points: int 
     if save:
         doc["saved"] = str(save_design(result, save, plant, plant_params))
     return doc
+
+
+def _box_summary(result: DesignResult, certificate, reason: str | None) -> dict:
+    """The ``box``, ``box_certificate`` (and ``box_certificate_reason``) entries of a robust design."""
+    corner = None if result.objective is None else float(result.objective)
+    if certificate is not None:
+        box = {
+            "certified": certificate.certified,
+            "h2_bound": certificate.to_dict()["h2_bound"] if certificate.certified else None,
+            "unproved_cells": [c.to_dict() for c in certificate.unproved],
+            "corner_guarantee": corner,
+            "check": "cell certificate",
+        }
+        return {"box": box, "box_certificate": certificate.to_dict()}
+    check = "grid" if result.box_check is not None else "corners"
+    box = {"certified": False, "h2_bound": None, "unproved_cells": None, "corner_guarantee": corner, "check": check}
+    return {"box": box, "box_certificate": None, "box_certificate_reason": reason}
 
 
 def print_result(r: dict) -> None:
@@ -288,7 +383,7 @@ def print_result(r: dict) -> None:
     details = r["details"]
     for row in details.get("vertices", []):
         print(
-            f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= guaranteed {row['h2_guaranteed']:.8g}, "
+            f"vertex {row['vertex']}: certified H2 {row['h2_certified']:.8g} <= corner guarantee {row['h2_guaranteed']:.8g}, "
             f"spectral radius {row['spectral_radius']:.6g}"
         )
     cv = details.get("control_variance")
@@ -306,9 +401,25 @@ def print_result(r: dict) -> None:
     if box:
         w = box["worst"]
         print(
-            f"box grid ({box['points']} points): {'all stable' if box['stable'] else 'UNSTABLE somewhere'}, "
+            f"box grid ({box['points']} points, no proof between them): {'all stable' if box['stable'] else 'UNSTABLE somewhere'}, "
             f"max spectral radius {box['max_spectral_radius']:.6g}, worst H2 {w['h2']:.8g} at {w['point']}"
         )
+    cert = r.get("box_certificate")
+    if cert:
+        n = cert["counts"]
+        verdict = "whole box proved" if cert["certified"] else f"{n['unproved']} cells UNPROVED"
+        h2 = "none" if cert["h2_bound"] is None else format(cert["h2_bound"], ".8g")
+        rad = "none" if cert["spectral_radius_bound"] is None else format(cert["spectral_radius_bound"], ".6g")
+        print(
+            f"box certificate: {verdict}; {n['certified']} cells certified (depth {n['depth']}, {n['tried']} tried), "
+            f"worst certified H2 {h2}, spectral radius <= {rad}, {cert['time_s']:.1f} s"
+        )
+        for c in cert["unproved_cells"]:
+            print(f"  unproved: alpha {c['alpha']}, beta {c['beta']} ({c['reason']})")
+    elif r.get("box_certificate_reason"):
+        print(f"box certificate not run: {r['box_certificate_reason']}")
+    if r.get("box") and r["box"].get("corner_guarantee") is not None:
+        print(f"corner guarantee (LMI, at the box corners only) {r['box']['corner_guarantee']:.8g}")
 
 
 def save_design(result: DesignResult, path: str | Path, plant_spec: str, params: dict) -> Path:

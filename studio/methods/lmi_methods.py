@@ -23,8 +23,12 @@
                  differ) one gain with a worst-case guaranteed H2 cost over the plant and
                  the vertices --
                  :func:`lmi.design.static_output_feedback.multimodel_static_output_feedback`;
-                 ``step_order=r`` poses each step on r-state loop-balanced truncations
-                 (large plants), ``time_budget=s`` seconds
+                 ``step=auto|exact|sdp``: each convex step solved exactly on the full
+                 plants by its fixed-point reduction (``exact``,
+                 :func:`lmi.design.sof_exact_step.exact_sof_step`) or as the step SDP
+                 (``sdp``); ``auto`` (default) takes the SDP when it fits in memory;
+                 ``step_order=r`` poses each SDP step on r-state loop-balanced truncations
+                 (guarantees on the truncations only), ``time_budget=s`` seconds
 ``robust-lmi``   H2 guaranteed cost over the polytope ``vertices=[plant_1, ...]`` (passed
                  by the caller) -- :func:`lmi.design.robust.robust_state_feedback`
 ``hinf``         H-infinity state feedback by the cyclic periodic bounded-real LMIs:
@@ -35,20 +39,28 @@
 ``h2-hinf``      mixed H2/H-infinity: the H2 bound minimized subject to H-infinity
                  <= ``gamma=G`` (required), one Lyapunov matrix for both (conservative) --
                  :func:`lmi.design.hinf.mixed_h2_hinf_state_feedback`
+``hinf-output``  H-infinity dynamic output feedback (a full-order periodic controller from
+                 the measurements) by the periodic bounded-real LMIs in the linearizing
+                 change of variables: minimal gamma, or ``gamma=G`` --
+                 :func:`lmi.design.hinf_output_feedback.hinf_output_feedback`; certified
+                 like ``hinf``
 ================ ======================================================================
 
-``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``): every closed-loop Floquet multiplier
+``max_multiplier=r`` (``lmi``, ``hinf``, ``h2-hinf``, ``hinf-output``): every closed-loop Floquet multiplier
 (per period, the reported ``closed_loop.spectral_radius``) in ``|mu| <= r``, by a cyclic
 Lyapunov LMI on the loop scaled by r^(1/N) (:func:`lmi.formulations.hinf.multiplier_region_lmis`);
 for ``lmi`` it needs the (X, Y, W) form (``form=dual``, the default when
 ``max_multiplier`` is given; :func:`lmi.design.hinf.h2_state_feedback_in_region`).
 ``lmi-lifted`` does not take it: its Riccati-inequality LMI has no gain variables.
 
-Common options: ``solver=clarabel|clarabel-cvxpy|cvxopt|scs``; ``steps=N`` samples per
+Common options: ``solver=auto|clarabel|clarabel-cvxpy|cvxopt|scs|structured`` (default
+``auto``: for ``lmi``, ``lmi-lifted`` and ``robust-lmi`` the interior-point path is chosen
+from the problem's sizes -- Clarabel, or the structure-exploiting CVXOPT path of
+:mod:`lmi.backends.structured` -- and reported in ``solver.path``; Clarabel for the others); ``steps=N`` samples per
 period for a continuous plant, which is designed on its exact sampled-data (ZOH) plant
 (:func:`lmi.design.sampled_data.sampled_data_plant`, default N = 28) so that every reported H2
 norm is the continuous-time (mean) H2 norm of the sampled-data loop.  The H-infinity norms
-of ``hinf``/``h2-hinf`` on a continuous plant are those of that discrete design model
+of ``hinf``/``h2-hinf``/``hinf-output`` on a continuous plant are those of that discrete design model
 (``details["hinf_model"]``), not the L2 gain of the continuous loop.
 """
 
@@ -62,6 +74,7 @@ from periodic.systems import ContinuousPeriodicSystem, DiscretePeriodicSystem
 from lmi.errors import ProblemTooLargeError
 from lmi.design.constrained import control_variance_state_feedback
 from lmi.design.hinf import h2_state_feedback_in_region, hinf_state_feedback, mixed_h2_hinf_state_feedback
+from lmi.design.hinf_output_feedback import hinf_output_feedback
 from lmi.design.robust import robust_state_feedback
 from lmi.design.sampled_data import sampled_data_plant
 from lmi.backends.solvers import check_solver
@@ -74,14 +87,19 @@ __all__ = ["LMI_METHODS", "HINF_METHODS", "DEFAULT_STEPS", "run_lmi_design"]
 LMI_METHODS = {
     "lmi": {"form", "max_control_variance", "per_step", "max_multiplier"},
     "lmi-lifted": {"segments"},
-    "pof-lmi": {"constant", "start", "max_iter", "vertices", "step_order", "time_budget"},
+    "pof-lmi": {"constant", "start", "max_iter", "vertices", "step", "step_order", "time_budget"},
     "robust-lmi": {"vertices"},
     "hinf": {"gamma", "max_multiplier"},
     "h2-hinf": {"gamma", "max_multiplier"},
+    "hinf-output": {"gamma", "max_multiplier"},
 }
 
+#: Methods whose drivers choose the interior-point path (Clarabel or the structured one,
+#: :func:`lmi.design.selection.choose_solver`) when ``solver=auto`` (the default).
+_AUTO_PATH = ("lmi", "lmi-lifted", "robust-lmi")
+
 #: The H-infinity methods (their results carry ``hinf_closed_loop``).
-HINF_METHODS = ("hinf", "h2-hinf")
+HINF_METHODS = ("hinf", "h2-hinf", "hinf-output")
 
 DEFAULT_STEPS = 28
 
@@ -157,7 +175,7 @@ def run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRes
     plant : DiscretePeriodicSystem or ContinuousPeriodicSystem
         Generalized plant.  For ``robust-lmi`` it is the nominal plant (its closed loop is
         the result's certificate).
-    method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi", "hinf", "h2-hinf"}
+    method : {"lmi", "lmi-lifted", "pof-lmi", "robust-lmi", "hinf", "h2-hinf", "hinf-output"}
     options : dict
         ``--param`` design options (module docstring); ``vertices`` (a list of plants of
         the same kind as ``plant``) is required for ``robust-lmi`` and optional for
@@ -202,12 +220,25 @@ def _run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRe
     if unknown:
         listed = ", ".join(sorted(allowed - {"vertices"}))  # vertices come from parameter ranges, not --param
         raise InvalidArgumentError("--param", f"{', '.join(unknown)} not accepted by --method {method} (accepted: {listed})")
-    solver = check_solver(str(options.get("solver", "clarabel")))
+    solver = str(options.get("solver", "auto"))
+    if solver != "auto":
+        check_solver(solver)
+    elif method not in _AUTO_PATH or {"max_multiplier", "max_control_variance"} & set(options):
+        solver = "clarabel"  # the drivers that choose their interior-point path are those of _AUTO_PATH
     steps = _integer("steps", options["steps"]) if "steps" in options else None
     if getattr(plant, "ncon", 0) == 0:
         raise InvalidArgumentError("PLANT", "has no control inputs (ncon = 0): nothing to design")
     continuous = isinstance(plant, ContinuousPeriodicSystem)
     r = _positive("max_multiplier", options["max_multiplier"]) if "max_multiplier" in options else None
+    if method == "hinf-output":
+        if plant.nmeas == 0:
+            raise InvalidArgumentError("--method", "hinf-output needs measured outputs, but the plant has none (use hinf)")
+        gamma = _positive("gamma", options["gamma"]) if "gamma" in options else None
+        d = _discrete(plant, steps)
+        result = hinf_output_feedback(d, gamma=gamma, max_multiplier=r, solver=solver, method="hinf-output")
+        if continuous:
+            _sampled_data_details(plant, result, d.period, method, options)
+        return result
     if method in HINF_METHODS:
         # a continuous plant goes to the driver, which designs on its sampled-data model and says so
         target = plant if continuous else _discrete(plant, steps)
@@ -256,6 +287,8 @@ def _run_lmi_design(plant, method: str, options: dict | None = None) -> DesignRe
             kwargs["max_iter"] = _integer("max_iter", options["max_iter"])
         if "step_order" in options:
             kwargs["step_order"] = _integer("step_order", options["step_order"])
+        if "step" in options:
+            kwargs["step"] = str(options["step"])
         if "time_budget" in options:
             kwargs["time_budget"] = _number("time_budget", options["time_budget"])
         vertices = options.get("vertices", [])

@@ -61,12 +61,18 @@ class WorkflowConfig:
         Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`).
     lmi : bool
         Whether the multi-model LMI design is run.  Off by default: with the per-measurement
-        disturbance filters (24 disturbance inputs in every LMI block) one convex step took
-        204 s on this machine (Clarabel), more than the rest of the workflow's designs together,
-        and it left the POF gain essentially unchanged (certified H2 39.100 -> 39.102 / 68.667
-        -> 68.534 on the design / validation-level plant); ``WorkflowConfig(lmi=True)`` runs it.
+        disturbance filters (24 disturbance inputs in every LMI block) one truncated SDP step
+        took 204 s on this machine (Clarabel), more than the rest of the workflow's designs
+        together.  The exact step on the full 62/64-state plants (``lmi_step``) measured 35 s and
+        0.25 GB per step (``benchmarks/lmi_sof.py``; 118-131 s wall on the shared, loaded
+        machine), plus about 2 minutes of loop set-up and certification, and it moves the POF
+        gain little (certified worst case 68.667 -> 68.655 in two steps);
+        ``WorkflowConfig(lmi=True)`` runs it.
+    lmi_step : {"exact", "sdp"}
+        How the LMI steps are solved: exactly on the full plants
+        (:mod:`lmi.design.sof_exact_step`), or as SDPs on truncations (``lmi_order``).
     lmi_order, lmi_max_iter : int
-        State order of the truncations the LMI steps are posed on, and the most steps.
+        State order of the truncations the SDP steps are posed on, and the most steps.
     lmi_time_budget : float
         Seconds after which no further LMI step is started.
     quick : bool
@@ -90,6 +96,7 @@ class WorkflowConfig:
     validation_order: int = 8
     weights: bm.PlantWeights = field(default_factory=bm.PlantWeights)
     lmi: bool = False
+    lmi_step: str = "exact"
     lmi_order: int = 10
     lmi_max_iter: int = 5
     lmi_time_budget: float = 90.0

@@ -208,11 +208,27 @@ def design_pof(bandpassed, trim_result, config: WorkflowConfig, validation_model
 
 
 def _lmi_options(config: WorkflowConfig, vertices: list) -> dict:
-    """``pof-lmi`` options: one constant gain over the nominal plant and ``vertices``, truncated steps."""
-    return {
-        "constant": True, "vertices": vertices, "step_order": config.lmi_order, "max_iter": config.lmi_max_iter,
-        "time_budget": config.lmi_time_budget,
+    """Options of the multi-model design: one constant gain over the nominal plant and ``vertices``.
+
+    ``config.lmi_step`` "exact": exact steps on the full plants; "sdp": SDP steps on
+    ``config.lmi_order``-state truncations.
+    """
+    options = {
+        "constant": True, "vertices": vertices, "max_iter": config.lmi_max_iter, "time_budget": config.lmi_time_budget,
+        "step": config.lmi_step,
     }
+    if config.lmi_step == "sdp":
+        options["step_order"] = config.lmi_order
+    return options
+
+
+def _run_lmi(nominal, options: dict):
+    """:func:`lmi.design.static_output_feedback.multimodel_static_output_feedback` with ``options``."""
+    from lmi.design.static_output_feedback import multimodel_static_output_feedback
+
+    opts = dict(options)
+    vertices = opts.pop("vertices")
+    return multimodel_static_output_feedback(nominal, vertices, **opts)
 
 
 def _lmi_from_start(nominal, options: dict, F0, log):
@@ -221,13 +237,12 @@ def _lmi_from_start(nominal, options: dict, F0, log):
     Returns ``(DesignResult, which start was used)``.
     """
     from periodic.errors import NotStabilizingError
-    from studio.methods.lmi_methods import run_lmi_design
 
     try:
-        return run_lmi_design(nominal, "pof-lmi", dict(options, start=np.asarray(F0)[0])), "POF gain"
+        return _run_lmi(nominal, dict(options, start=np.asarray(F0)[0])), "POF gain"
     except NotStabilizingError as exc:
         progress(log, f"LMI: the POF gain does not stabilize both plants ({exc}); trying the state-feedback projection")
-        res = run_lmi_design(nominal, "pof-lmi", dict(options, start="state-feedback"))
+        res = _run_lmi(nominal, dict(options, start="state-feedback"))
         return res, "projection of the nominal optimal state feedback"
 
 
@@ -237,13 +252,19 @@ def _lmi_status(res, used: str, elapsed: float, config: WorkflowConfig, log) -> 
     accepted = len([h for h in res.details["history"] if not h.get("rejected")]) - 1
     h2 = [r["h2_certified"] for r in rows]
     h2_start = [r["h2_start"] for r in rows]
+    guaranteed = [r["h2_guaranteed"] for r in rows]
     progress(log, f"LMI static output feedback: {accepted} accepted step(s) in {elapsed:.1f} s "
                   f"({res.details['stopped']}); certified H2 {h2[0]:.6g} / {h2[1]:.6g} "
-                  f"(start {h2_start[0]:.6g} / {h2_start[1]:.6g})")
-    return (f"{accepted} accepted convex step(s) (truncated to {config.lmi_order} states, accepted on "
-            f"the full plants) in {elapsed:.1f} s, {res.details['stopped']}; certified H2 on the design / "
-            f"validation-level generalized plant {h2[0]:.5g} / {h2[1]:.5g} (start, {used}: "
+                  f"(start {h2_start[0]:.6g} / {h2_start[1]:.6g})"
+                  + (f", guaranteed {guaranteed[0]:.6g} / {guaranteed[1]:.6g}" if guaranteed[0] is not None else ""))
+    how = ("exact steps on the full plants, each gain's step LMIs certified" if res.details["step"] == "exact" else
+           f"truncated to {config.lmi_order} states, accepted on the full plants")
+    text = (f"{accepted} accepted convex step(s) ({how}) in {elapsed:.1f} s, {res.details['stopped']}; certified H2 "
+            f"on the design / validation-level generalized plant {h2[0]:.5g} / {h2[1]:.5g} (start, {used}: "
             f"{h2_start[0]:.5g} / {h2_start[1]:.5g})")
+    if guaranteed[0] is not None:
+        text += f"; guaranteed H2 (step LMIs on the full plants) {guaranteed[0]:.5g} / {guaranteed[1]:.5g}"
+    return text
 
 
 def design_lmi(
@@ -260,13 +281,16 @@ def design_lmi(
     here when None), or from the projection of the nominal optimal state feedback when the
     POF gain does not stabilize both plants.
 
-    Size: one exact step at 42/44 states is an SDP with 56 PSD blocks of size about 90 per
-    plant, and Clarabel's KKT system holds a dense svec-by-svec block per PSD cone: such a
-    step exhausted 22 GB here.  So the steps are posed on ``config.lmi_order``-state
-    truncations balanced at the current gain (``step_order``), at most
-    ``config.lmi_max_iter`` of them within ``config.lmi_time_budget`` seconds, and a new
-    gain is accepted only if the certified worst-case H2 norm of the **full** plants
-    (periodic Lyapunov equations) does not increase.
+    Size: one step at 42-64 states posed as an SDP has 56 PSD blocks of size about 90-130
+    per plant, and Clarabel's KKT system holds a dense svec-by-svec block per PSD cone: such a
+    step exhausted 22 GB here.  With ``config.lmi_step = "exact"`` (the default) each step is
+    solved exactly on the **full** plants without an SDP (:mod:`lmi.design.sof_exact_step`:
+    periodic Lyapunov equations, well under 1 GB), every accepted gain with certificates
+    that its step LMIs hold and a guaranteed worst-case H2 cost on the full plants; with
+    ``"sdp"`` the steps are posed on ``config.lmi_order``-state truncations balanced at the
+    current gain.  At most ``config.lmi_max_iter`` steps within ``config.lmi_time_budget``
+    seconds, and a new gain is accepted only if the certified worst-case H2 norm of the
+    full plants (periodic Lyapunov equations) does not increase.
 
     Returns
     -------

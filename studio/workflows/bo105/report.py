@@ -127,7 +127,7 @@ _DESIGN_ROW = "| {name} | {R:g} | {h2_open:.4g} -> {h2:.4g} | {rho:.4f} | {rho_v
 _LMI_INTRO = (
     "Multi-model static output feedback (one constant 1x6 gain for both generalized plants; start: "
     "{start}); certified H2 norms from the periodic Lyapunov equations of the full closed loops "
-    "(the LMI guaranteed costs hold for the {step_order}-state truncations the steps are posed on):"
+    "(LMI guaranteed costs: {guarantee}):"
 )
 _LMI_TABLE = (
     "| generalized plant | states | start H2 | POF-LMI H2 | POF-LMI spectral radius |",
@@ -351,7 +351,7 @@ def _lmi_lines(res: WorkflowResult) -> list[str]:
     s = res.lmi
     if s is None:
         return []
-    lines = ["", _LMI_INTRO.format(start=s.start, step_order=s.step_order), "", *_LMI_TABLE]
+    lines = ["", _LMI_INTRO.format(start=s.start, guarantee=s.guarantee), "", *_LMI_TABLE]
     lines += [_LMI_ROW.format(label=r.label, n_states=r.n_states, h2_start=r.h2_start, h2_certified=r.h2_certified,
                               spectral_radius=r.spectral_radius) for r in s.plants]
     if s.accepted_h2:

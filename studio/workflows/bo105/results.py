@@ -375,8 +375,9 @@ class LmiSummary:
     ----------
     start : str
         Which start gain was used.
-    step_order : int or str
-        State order of the truncations the steps were posed on ("?" if not recorded).
+    guarantee : str
+        What the LMI guaranteed costs hold for: every full model (exact steps) or the
+        truncations the SDP steps were posed on (the design's ``details["lmi_bound"]``).
     plants : tuple of LmiPlantRow
         Design-level then validation-level generalized plant.
     accepted_h2 : tuple of float
@@ -384,7 +385,7 @@ class LmiSummary:
     """
 
     start: str
-    step_order: object
+    guarantee: str
     plants: tuple
     accepted_h2: tuple
 
@@ -398,7 +399,7 @@ class LmiSummary:
             for r, label in zip(details["models"], ("design-level", "validation-level"))
         )
         hist = tuple(h["h2"] for h in details.get("history", []) if not h.get("rejected"))
-        return cls(details.get("start", ""), details.get("step_order", "?"), rows, hist)
+        return cls(details.get("start", ""), details.get("lmi_bound", "not recorded"), rows, hist)
 
 
 @dataclass(frozen=True)

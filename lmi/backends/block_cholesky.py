@@ -1,0 +1,184 @@
+r"""Sparse symmetric positive-definite systems with dense blocks: ordering and block Cholesky.
+
+The normal (Schur-complement) matrix of an interior-point iteration on an LMI problem,
+
+.. math::
+
+    H = \sum_c \mathcal A_c^T\,(W_c^TW_c)^{-1}\,\mathcal A_c,
+
+has a dense block :math:`H_{UV}` for every pair of matrix variables (U, V) that occur in a
+common cone c, and zero blocks elsewhere.  For a periodic LMI a cone couples only the
+variables of steps k and k+1, so the block graph is a ring of steps with step-local
+variables hanging off it.  Eliminating, greedily, the node of least elimination cost
+:math:`s^3/3 + s^2f + sf^2` (s its width, f the width of its current neighbours; a
+minimum-degree ordering weighted by block widths, George & Liu 1989), or the node of
+least neighbour width per own width, and keeping the cheaper order, removes the
+step-local variables first and then factors the ring of steps, which is the block-cyclic
+factorization of the ring (fill only along the ring and into its last blocks).  Greedy
+orders are myopic -- on the robust LMI the least-cost rule eliminates the Lyapunov
+matrices before the gain variables that couple them and pays 4x the flops of the ring --
+hence the second rule.
+
+:func:`block_ordering` is the symbolic phase (done once per problem);
+:class:`BlockCholesky` the numeric factorization :math:`H = U^TU` with dense blocks
+:math:`U_{kj}` (j a later neighbour of k) and the triangular solves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["BlockOrdering", "block_ordering", "BlockCholesky"]
+
+
+@dataclass(frozen=True)
+class BlockOrdering:
+    """Elimination order of a block graph and the filled structure.
+
+    Attributes
+    ----------
+    order : tuple of int
+        Nodes in elimination order.
+    position : tuple of int
+        ``position[node]`` = its index in ``order``.
+    later : tuple of tuple of int
+        ``later[node]``: its neighbours eliminated after it in the filled graph (the
+        nonzero off-diagonal blocks of its row of U), in elimination order.
+    widths : tuple of int
+        Scalar width of each node.
+    flops : float
+        Flops of one numeric factorization.
+    entries : int
+        Scalars stored in the factor.
+    """
+
+    order: tuple[int, ...]
+    position: tuple[int, ...]
+    later: tuple[tuple[int, ...], ...]
+    widths: tuple[int, ...]
+    flops: float
+    entries: int
+
+
+def _cost(s: float, f: float) -> float:
+    return s**3 / 3 + s * s * f + s * f * f
+
+
+#: Greedy scores tried by :func:`block_ordering` (s: width of the node, f: width of its
+#: neighbours): the elimination cost, and the neighbour width per eliminated scalar.
+SCORES = {
+    "cost": _cost,
+    "degree per width": lambda s, f: f / s,
+}
+
+
+def block_ordering(widths, edges) -> BlockOrdering:
+    """The cheapest of the greedy elimination orders of :data:`SCORES` (module docstring).
+
+    Parameters
+    ----------
+    widths : sequence of int
+        Scalar width of each node (block size).
+    edges : iterable of (int, int)
+        Pairs of nodes with a nonzero block between them.
+    """
+    widths = tuple(int(w) for w in widths)
+    edges = list(edges)
+    return min((_greedy(widths, edges, score) for score in SCORES.values()), key=lambda o: o.flops)
+
+
+def _greedy(widths: tuple[int, ...], edges, score) -> BlockOrdering:
+    n = len(widths)
+    adj = [set() for _ in range(n)]
+    for a, b in edges:
+        if a != b:
+            adj[a].add(b)
+            adj[b].add(a)
+    alive = set(range(n))
+    order, later_sets = [], [None] * n
+    key = [score(widths[k], sum(widths[j] for j in adj[k])) for k in range(n)]
+    flops, entries = 0.0, 0
+    while alive:
+        k = min(alive, key=lambda v: (key[v], v))
+        nbrs = adj[k]
+        f = sum(widths[j] for j in nbrs)
+        flops += _cost(widths[k], f)
+        entries += widths[k] * (widths[k] + 1) // 2 + widths[k] * f
+        order.append(k)
+        later_sets[k] = set(nbrs)
+        alive.remove(k)
+        for j in nbrs:
+            adj[j].discard(k)
+            adj[j].update(nbrs - {j})
+        for j in nbrs:
+            key[j] = score(widths[j], sum(widths[i] for i in adj[j]))
+        adj[k] = set()
+    position = [0] * n
+    for p, k in enumerate(order):
+        position[k] = p
+    later = tuple(tuple(sorted(later_sets[k], key=lambda j: position[j])) for k in range(n))
+    return BlockOrdering(tuple(order), tuple(position), later, widths, float(flops), int(entries))
+
+
+class BlockCholesky:
+    r""":math:`H = U^TU` of a block-sparse SPD matrix on a :class:`BlockOrdering`.
+
+    Parameters
+    ----------
+    ordering : BlockOrdering
+    blocks : dict
+        ``(a, b) -> ndarray`` of shape ``(widths[a], widths[b])`` with
+        ``position[a] <= position[b]``: the upper block triangle of H (in elimination
+        order); missing blocks are zero.  Overwritten by the factor.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        H is not (numerically) positive definite.
+    """
+
+    def __init__(self, ordering: BlockOrdering, blocks: dict):
+        self.ordering = ordering
+        self._diag = {}
+        self._upper = {}
+        for k in ordering.order:
+            Hkk = blocks.pop((k, k))
+            Lkk = np.linalg.cholesky(0.5 * (Hkk + Hkk.T))
+            self._diag[k] = Lkk
+            nbrs = ordering.later[k]
+            U = []
+            for j in nbrs:
+                Hkj = blocks.pop((k, j), None)
+                if Hkj is None:
+                    Hkj = np.zeros((ordering.widths[k], ordering.widths[j]))
+                U.append(sla.solve_triangular(Lkk, Hkj, lower=True))
+            for a, j1 in enumerate(nbrs):
+                self._upper[(k, j1)] = U[a]
+                for b in range(a, len(nbrs)):
+                    # nbrs are in elimination order, so (j1, nbrs[b]) is an upper block
+                    key = (j1, nbrs[b])
+                    upd = U[a].T @ U[b]
+                    if key in blocks:
+                        blocks[key] -= upd
+                    else:
+                        blocks[key] = -upd
+
+    def solve(self, rhs: dict) -> dict:
+        """Solve :math:`Hx = r` for ``rhs`` = node -> array (widths[node], ...); returns x likewise."""
+        o = self.ordering
+        r = {k: np.array(v, dtype=float, copy=True) for k, v in rhs.items()}
+        y = {}
+        for k in o.order:
+            y[k] = sla.solve_triangular(self._diag[k], r[k], lower=True)
+            for j in o.later[k]:
+                r[j] -= self._upper[(k, j)].T @ y[k]
+        x = {}
+        for k in reversed(o.order):
+            v = y[k]
+            for j in o.later[k]:
+                v = v - self._upper[(k, j)] @ x[j]
+            x[k] = sla.solve_triangular(self._diag[k], v, lower=True, trans="T")
+        return x

@@ -1,0 +1,750 @@
+r"""A structure-exploiting interior-point path: CVXOPT's ``conelp`` with a block normal-equation KKT solver.
+
+The SDP is the conic form assembled by :func:`lmi.backends.sparse_clarabel.compile_sdp`,
+:math:`\min c^Tx` s.t. :math:`Gx + s = h`, :math:`s \in \mathcal K` (nonnegative orthant ×
+PSD cones), handed to CVXOPT's primal-dual path-following driver ``conelp``
+(Vandenberghe 2010, "The CVXOPT linear and quadratic cone program solvers") with a user
+``kktsolver`` (its documentation, "Exploiting Structure").  Each iteration needs the
+solution of
+
+.. math::
+
+    \begin{bmatrix} 0 & G^T \\ G & -W^TW \end{bmatrix}
+    \begin{bmatrix} u_x \\ u_z \end{bmatrix} = \begin{bmatrix} b_x \\ b_z \end{bmatrix},
+
+which is solved through the normal equations
+:math:`H u_x = b_x + G^T(W^TW)^{-1}b_z`, :math:`W u_z = W^{-T}(Gu_x - b_z)` with
+
+.. math::
+
+    H = \sum_{\text{rows } r\ \text{of the orthant}} \frac{g_rg_r^T}{d_r^2}
+      + \sum_{\text{PSD cones } c} \big[\operatorname{tr}(F_{c,i}S_cF_{c,j}S_c)\big]_{ij},
+    \qquad S_c = (r_cr_c^T)^{-1},
+
+(:math:`W_c(X) = r_c^TXr_c` is CVXOPT's Nesterov-Todd scaling of cone c, :math:`F_{c,i}`
+the coefficient of the i-th scalar unknown in LMI c).  Three structures are used:
+
+* **Blocks from the terms.**  An LMI is a sum of terms
+  :math:`s\,L\,\mathrm{op}(V)\,R` placed in block (i, j) of the matrix (plus the
+  transpose).  For two terms :math:`X_1 = L_1M_1R_1`, :math:`X_2 = L_2M_2R_2` of the same
+  cone,
+
+  .. math::
+
+      \operatorname{tr}(X_1SX_2S) = \operatorname{vec}(M_1)^T\big((R_1SL_2)\otimes(R_2SL_1)^T\big)
+      \operatorname{vec}(M_2^T),\qquad
+      \operatorname{tr}(X_1SX_2^TS) = \operatorname{vec}(M_1)^T\big((R_1SR_2^T)\otimes(L_2^TSL_1)^T\big)
+      \operatorname{vec}(M_2),
+
+  so the block :math:`H_{V_1V_2}` costs the size of the block, not :math:`t^2` per
+  column (t = d(d+1)/2 of a cone of size d), as the generic per-column product would.
+* **A sparse block graph.**  :math:`H_{UV} \neq 0` only for variables U, V in a common
+  cone; the block graph of a periodic LMI is a ring of steps with step-local variables
+  hanging off it, and :class:`lmi.backends.block_cholesky.BlockCholesky` factors it on a
+  least-cost elimination order (step-local variables first, then the ring).
+* **Dense rows as a border.**  Orthant rows that touch more than two variables (e.g.
+  :math:`\gamma \ge \sum_k\operatorname{tr}W_k`, which couples a whole period) would
+  fill the factor; they enter as a low-rank term :math:`UDU^T`, and the variables that
+  occur only there (:math:`\gamma`) as a border, both through a small dense system
+  (with :math:`w = DU^Tu_x`):
+
+  .. math::
+
+      \begin{bmatrix} -(D^{-1} + U_y^TH_0^{-1}U_y) & U_z^T \\ U_z & 0\end{bmatrix}
+      \begin{bmatrix} w \\ u_z\end{bmatrix} =
+      \begin{bmatrix} -U_y^TH_0^{-1}r_y \\ r_z\end{bmatrix},\qquad
+      u_y = H_0^{-1}(r_y - U_yw).
+
+The normal equations square the condition number and lose the dual residual on the
+degenerate periodic LMIs (measured: on a 2-vertex robust LMI the dual residual stalls at
+2e-6 and ``conelp`` ends "unknown" after 42 iterations, also with its own ``refinement``
+option, where a dense LDL of the full KKT converges in 14).  Each solve is therefore
+refined on the full KKT system -- the residual evaluated with G and W themselves, the
+structured solve as the preconditioner, up to :data:`REFINEMENT_STEPS` steps -- which
+restores the 14 iterations and the optimum to 3e-10 of Clarabel's.  Per PSD cone the
+cheaper of the term method above and the dense one (:math:`H_c = B_c^TB_c` from the
+cone's rows of the constraint matrix, for small cones on large variables, e.g. the noise
+blocks of a lifted Riccati LMI) is used, by the modelled costs of :func:`plan_sdp`.
+CVXOPT is a dependency of the studio; :func:`available` says whether it imports here (a
+platform without its wheels falls back to Clarabel in the automatic choice).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
+
+from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering
+from lmi.backends.sparse_clarabel import ConicForm, _scalar_map
+from lmi.problem import SDP, Variable
+
+__all__ = ["available", "StructuredPlan", "plan_sdp", "StructuredRun", "solve_structured", "DEFAULT_OPTIONS"]
+
+_SQRT2 = math.sqrt(2.0)
+
+#: Flop-equivalents per gathered entry of the term method (elementwise NumPy work against
+#: BLAS-3 flops; calibrated on the robust rotor LMI).
+GATHER_COST = 120.0
+
+#: Iterative refinement of each KKT solve on the full system: at most this many steps,
+#: stopping once the relative residual is below :data:`REFINEMENT_TOL`.
+REFINEMENT_STEPS = 6
+REFINEMENT_TOL = 1e-13
+
+#: ``conelp`` options of this path (tighter than CVXOPT's defaults, Clarabel's feasibility
+#: and gap tolerances: the periodic H2 optima are compared at 1e-6 relative; ``conelp``'s
+#: own refinement is off, the KKT solver refines on the full system itself).
+DEFAULT_OPTIONS = {"abstol": 1e-9, "reltol": 1e-8, "feastol": 1e-8, "maxiters": 100, "refinement": 0}
+
+
+def available() -> bool:
+    """True when CVXOPT (the optional dependency of this path) can be imported."""
+    return importlib.util.find_spec("cvxopt") is not None
+
+
+@dataclass(frozen=True)
+class _Term:
+    r"""A term :math:`c\,L\,\mathrm{op}(V)R` in rows ``rows`` and columns ``cols`` of its LMI
+    (plus the transpose); ``pi`` maps vec(op(V)) to the scalars of V (None: identity)."""
+
+    node: int
+    start: int  # first scalar of V inside its node
+    rows: slice
+    cols: slice
+    left: np.ndarray
+    right: np.ndarray
+    coef: float
+    pi: sp.csc_matrix | None
+    vec_shape: tuple[int, int]
+
+    @property
+    def signature(self) -> tuple:
+        pi = None
+        if self.pi is not None:
+            pi = (self.pi.shape, hash((self.pi.indptr.tobytes(), self.pi.indices.tobytes(), self.pi.data.tobytes())))
+        return (self.rows.start, self.rows.stop, self.cols.start, self.cols.stop, self.left.shape,
+                self.right.shape, self.coef, pi, self.vec_shape)
+
+
+@dataclass(frozen=True)
+class _ConeGroup:
+    """PSD cones with the same term layout (e.g. the dynamics LMIs of all steps and vertices),
+    processed together: per term position, the stacked data of every cone of the group."""
+
+    cones: np.ndarray  # indices among the PSD cones
+    nodes: np.ndarray  # (terms, cones)
+    starts: np.ndarray  # (terms, cones)
+    lefts: tuple  # per term: (cones, d_i, r)
+    rights: tuple  # per term: (cones, c, d_j)
+    template: tuple  # the _Term of the first cone, for slices, shapes, coef, pi
+    entries: tuple  # per term: the nonzeros of pi, see _pi_entries
+    dense: bool  # the dense method is the cheaper one for this layout
+    cost: float  # modelled flop-equivalents of one formation of the whole group
+
+
+def _pi_entries(t: _Term) -> tuple:
+    r"""``pi`` column by column as a few layers (w, a, b): scalar s of V enters the term through
+    the entries :math:`M[a_\ell[s], b_\ell[s]]` of M = op(V), with weights :math:`w_\ell[s]`
+    (zero weight pads a scalar with fewer entries)."""
+    r, c = t.vec_shape
+    if t.pi is None:
+        p = np.arange(r * c)
+        return ((np.ones(r * c), p % r, p // r),)
+    pi = t.pi
+    counts = np.diff(pi.indptr)
+    layers = []
+    for ell in range(int(counts.max())):
+        has = counts > ell
+        at = pi.indptr[:-1] + ell
+        p = np.where(has, pi.indices[np.minimum(at, pi.indices.size - 1)], 0)
+        w = np.where(has, pi.data[np.minimum(at, pi.data.size - 1)], 0.0)
+        layers.append((w, p % r, p // r))
+    return tuple(layers)
+
+
+@dataclass(frozen=True)
+class StructuredPlan:
+    """The symbolic analysis of an SDP for the structured path (done once per problem).
+
+    Attributes
+    ----------
+    nodes : tuple of tuple of Variable
+        Supernodes: variables that occur in exactly the same cones, eliminated together.
+    ordering : BlockOrdering
+        Elimination order and fill of the block normal matrix.
+    border : tuple of Variable
+        Variables that occur only in dense orthant rows.
+    dense_rows : int
+        Orthant rows treated as a low-rank term.
+    formation_flops : float
+        Modelled flops of forming the block normal matrix once.
+    factor_flops : float
+        Flops of factoring it once (``ordering.flops``).
+    scaling_flops : float
+        Modelled flops of the per-iteration cone work (:math:`\\sum_c 10d_c^3`).
+    memory_bytes : float
+        Estimated peak memory of a solve.
+    cone_groups : tuple
+        The PSD cones grouped by term layout, with the method chosen for each group.
+    local_rows : tuple of int
+        Orthant rows (in CVXOPT order) on at most two variables, added to the blocks.
+    """
+
+    nodes: tuple[tuple[Variable, ...], ...]
+    ordering: BlockOrdering
+    border: tuple[Variable, ...]
+    dense_rows: int
+    formation_flops: float
+    factor_flops: float
+    scaling_flops: float
+    memory_bytes: float
+    cone_groups: tuple
+    local_rows: tuple
+
+    @property
+    def flops_per_iteration(self) -> float:
+        """Formation + factorization + cone work of one interior-point iteration."""
+        return self.formation_flops + self.factor_flops + self.scaling_flops
+
+    def to_dict(self) -> dict:
+        return {
+            "nodes": len(self.nodes),
+            "largest_node": max(self.ordering.widths, default=0),
+            "border_variables": [v.name for v in self.border],
+            "dense_rows": self.dense_rows,
+            "formation_flops": self.formation_flops,
+            "factor_flops": self.factor_flops,
+            "scaling_flops": self.scaling_flops,
+            "memory_bytes": self.memory_bytes,
+        }
+
+
+def _upper_triangle(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(row, col) of the upper triangle, column by column (the order of a symmetric variable's scalars)."""
+    cols = np.repeat(np.arange(d), np.arange(1, d + 1))
+    rows = np.concatenate([np.arange(k + 1) for k in range(d)])
+    return rows, cols
+
+
+def _lmi_terms(lmi, node_of: dict, start_of: dict) -> list[_Term]:
+    off = lmi.offsets
+    out = []
+    for i, row in enumerate(lmi.blocks):
+        for j_rel, expr in enumerate(row):
+            j = i + j_rel
+            for t in expr.terms:
+                r, c = t.inner_shape
+                v = t.variable
+                L = np.eye(r) if t.left is None else np.asarray(t.left, dtype=float)
+                R = np.eye(c) if t.right is None else np.asarray(t.right, dtype=float)
+                pi = None
+                if v.symmetric and i == j and L.shape == R.T.shape and np.array_equal(L, R.T):
+                    # A congruence L V L^T: the (b, a) entry adds the transpose of the (a, b)
+                    # entry's term, so one entry per scalar, weight 2 off the diagonal.
+                    a, b = _upper_triangle(r)
+                    pi = sp.csc_matrix((np.where(a == b, 1.0, 2.0), (a + r * b, np.arange(a.size))), shape=(r * c, v.size))
+                elif v.symmetric or t.transpose:
+                    pi = sp.csc_matrix((np.ones(r * c), (np.arange(r * c), _scalar_map(t))), shape=(r * c, v.size))
+                out.append(
+                    _Term(
+                        node_of[v], start_of[v], slice(off[i], off[i + 1]), slice(off[j], off[j + 1]),
+                        L, R, t.scale * (0.5 if i == j else 1.0), pi, (r, c),
+                    )
+                )
+    return _merged(out)
+
+
+def _merged(terms: list[_Term]) -> list[_Term]:
+    """Terms of one variable with the same L, R and place (e.g. :math:`G + G^T`) as one term
+    whose ``pi`` carries both coefficients: one block product instead of four."""
+    out: list[_Term] = []
+    for t in terms:
+        for k, u in enumerate(out):
+            if (u.node, u.start, u.rows, u.cols, u.vec_shape) == (t.node, t.start, t.rows, t.cols, t.vec_shape) \
+                    and u.left.shape == t.left.shape and u.right.shape == t.right.shape \
+                    and np.array_equal(u.left, t.left) and np.array_equal(u.right, t.right):
+                size = u.vec_shape[0] * u.vec_shape[1]
+                pu = u.pi if u.pi is not None else sp.identity(size, format="csc")
+                pt = t.pi if t.pi is not None else sp.identity(size, format="csc")
+                if pu.shape != pt.shape:
+                    continue
+                merged = sp.csc_matrix(u.coef * pu + t.coef * pt)
+                merged.eliminate_zeros()
+                merged.sort_indices()
+                out[k] = _Term(u.node, u.start, u.rows, u.cols, u.left, u.right, 1.0, merged, u.vec_shape)
+                break
+        else:
+            out.append(t)
+    return out
+
+
+def _pair_cost(entries, sizes) -> float:
+    """Modelled cost of the term method on one cone (flop-equivalents, :data:`GATHER_COST` per entry)."""
+    out = 0.0
+    for i in range(len(sizes)):
+        for j in range(i, len(sizes)):
+            out += GATHER_COST * len(entries[i]) * len(entries[j]) * sizes[i] * sizes[j]
+    return out
+
+
+def _dense_cost(d: int, v: int) -> float:
+    """Modelled flops of the dense method on one cone of size d on v scalars."""
+    t = d * (d + 1) // 2
+    return 4.0 * v * d**3 + t * v * v
+
+
+def _cone_columns(A_rows: sp.csr_matrix, where: np.ndarray, within: np.ndarray):
+    """A cone's rows of A as a dense t x v array on its nonzero columns, and the node runs of those columns."""
+    cols = np.unique(A_rows.indices)
+    block = A_rows[:, cols].toarray()
+    runs, k = [], 0
+    while k < cols.size:
+        node, start = int(where[cols[k]]), int(within[cols[k]])
+        length = 1
+        while k + length < cols.size and where[cols[k + length]] == node and within[cols[k + length]] == start + length:
+            length += 1
+        runs.append((node, start, length, k))
+        k += length
+    return block, tuple(runs)
+
+
+def _cone_groups(psd, node_of: dict, start_of: dict) -> tuple[_ConeGroup, ...]:
+    by_layout: dict[tuple, list] = {}
+    for c, l in enumerate(psd):
+        terms = _lmi_terms(l, node_of, start_of)
+        by_layout.setdefault((l.size, tuple(t.signature for t in terms)), []).append((c, terms))
+    groups = []
+    for (d, _), members in by_layout.items():
+        cones = np.array([c for c, _ in members])
+        per = list(zip(*[terms for _, terms in members]))  # per term position: that term of every cone
+        entries = tuple(_pi_entries(ts[0]) for ts in per)
+        sizes = [ts[0].pi.shape[1] if ts[0].pi is not None else ts[0].vec_shape[0] * ts[0].vec_shape[1] for ts in per]
+        v = sum(var.size for var in psd[cones[0]].variables)
+        dense, pair = _dense_cost(d, v), _pair_cost(entries, sizes)
+        groups.append(
+            _ConeGroup(
+                cones,
+                np.array([[t.node for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members)),
+                np.array([[t.start for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members)),
+                tuple(np.stack([t.left for t in ts]) for ts in per),
+                tuple(np.stack([t.right for t in ts]) for ts in per),
+                tuple(ts[0] for ts in per),
+                entries,
+                dense < pair,
+                len(cones) * min(dense, pair),
+            )
+        )
+    return tuple(groups)
+
+
+def plan_sdp(sdp: SDP) -> StructuredPlan:
+    """Symbolic analysis of ``sdp``: supernodes, border, elimination order, per-cone method, modelled costs."""
+    psd = [l for l in sdp.lmis if l.size > 1]
+    scalar_lmis = [l for l in sdp.lmis if l.size == 1]
+    # Incidence: which constraints each variable occurs in.
+    incidence: dict[Variable, list] = {v: [] for v in sdp.variables}
+    for c, l in enumerate(psd):
+        for v in l.variables:
+            incidence[v].append(("psd", c))
+    rows = [tuple(q.variables) for q in sdp.inequalities] + [tuple(l.variables) for l in scalar_lmis]
+    local = [r for r, vs in enumerate(rows) if len(vs) <= 2]
+    dense = [r for r, vs in enumerate(rows) if len(vs) > 2]
+    for r in local:
+        for v in rows[r]:
+            incidence[v].append(("row", r))
+    border = tuple(v for v in sdp.variables if not incidence[v])
+    groups: dict[tuple, list[Variable]] = {}
+    for v in sdp.variables:
+        if incidence[v]:
+            groups.setdefault(tuple(incidence[v]), []).append(v)
+    nodes = tuple(tuple(g) for g in groups.values())
+    node_of, start_of = {}, {}
+    for k, g in enumerate(nodes):
+        s = 0
+        for v in g:
+            node_of[v], start_of[v] = k, s
+            s += v.size
+    widths = [sum(v.size for v in g) for g in nodes]
+    edges = set()
+    for l in psd:
+        ks = sorted({node_of[v] for v in l.variables})
+        edges.update((a, b) for a in ks for b in ks if a < b)
+    for r in local:
+        ks = sorted({node_of[v] for v in rows[r]})
+        edges.update((a, b) for a in ks for b in ks if a < b)
+    ordering = block_ordering(widths, edges)
+    scaling = float(sum(10.0 * l.size**3 for l in psd))
+    n_rows = sum(l.size**2 for l in psd)
+    memory = 3e8 + 8.0 * (2 * ordering.entries + 6 * n_rows + 4 * sum(v.size for v in sdp.variables) * (len(dense) + 1))
+    cone_groups = _cone_groups(psd, node_of, start_of)
+    formation = sum(g.cost for g in cone_groups)
+    return StructuredPlan(
+        nodes, ordering, border, len(dense), float(formation), ordering.flops, scaling, float(memory),
+        cone_groups, tuple(local),
+    )
+
+
+@dataclass(frozen=True)
+class StructuredRun:
+    """Raw outcome of one ``conelp`` solve (the counterpart of ``ClarabelRun``).
+
+    ``z`` is in the row layout of the :class:`ConicForm` (Clarabel's scaled svec), so
+    :meth:`ConicForm.lmi_duals` reads it.
+    """
+
+    status: str
+    x: np.ndarray
+    z: np.ndarray
+    objective: float
+    dual_objective: float
+    iterations: int
+    solve_time_s: float
+    info: dict
+
+
+def _row_map(form: ConicForm) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Clarabel row -> CVXOPT row (orthant rows first, PSD cones as full column-major
+    matrices whose lower triangle holds the entries) and the factor from scaled svec."""
+    m = form.A.shape[0]
+    new = np.empty(m, dtype=np.int64)
+    factor = np.ones(m)
+    n_l = sum(dim for kind, dim in form.cones if kind == "nonneg")
+    dims = {"l": n_l, "q": [], "s": []}
+    row, l_next, s_next = 0, 0, n_l
+    for kind, d in form.cones:
+        if kind == "nonneg":
+            new[row : row + d] = np.arange(l_next, l_next + d)
+            l_next += d
+            row += d
+            continue
+        cols = np.repeat(np.arange(d), np.arange(1, d + 1))
+        rws = np.concatenate([np.arange(c + 1) for c in range(d)])
+        t = rws.size
+        new[row : row + t] = s_next + cols + rws * d  # entry (cols, rws) of the lower triangle
+        factor[row : row + t] = np.where(rws == cols, 1.0, 1.0 / _SQRT2)
+        dims["s"].append(int(d))
+        s_next += d * d
+        row += t
+    return new, factor, dims
+
+
+def _lower_weights(dims: dict) -> np.ndarray:
+    """Per CVXOPT row: 1 (orthant, PSD diagonal), 2 (strictly lower), 0 (upper triangle)."""
+    parts = [np.ones(dims["l"])]
+    for d in dims["s"]:
+        i, j = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")  # entry (i, j) at i + j d
+        parts.append(np.where(i > j, 2.0, np.where(i == j, 1.0, 0.0)).ravel(order="F"))
+    return np.concatenate(parts)
+
+
+def _node_indices(plan: StructuredPlan, form: ConicForm) -> list[np.ndarray]:
+    return [
+        np.concatenate([np.arange(form.offsets[v], form.offsets[v] + v.size) for v in g]) for g in plan.nodes
+    ]
+
+
+def _add(blocks: dict, key: tuple, rows: slice, cols: slice, value: np.ndarray, widths) -> None:
+    blk = blocks.get(key)
+    if blk is None:
+        blk = blocks[key] = np.zeros((widths[key[0]], widths[key[1]]))
+    blk[rows, cols] += value
+
+
+def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict) -> None:
+    r"""Add :math:`[\operatorname{tr}(F_iSF_jS)]` of every cone of ``group`` (S: stacked
+    scalings) to the upper blocks (the two trace identities of the module docstring).
+
+    With :math:`M_1[a, b]`, :math:`M_2[c, e]` the entries behind scalars s and u, the
+    identities give :math:`H_{su} = 2c_1c_2\,(P_m[b, c]Q_m[e, a] + P_p[b, e]Q_p[c, a])`,
+    evaluated as gathered elementwise products (no Kronecker product is formed).
+    """
+    T = group.template
+    for i in range(len(T)):
+        t1, L1, R1 = T[i], group.lefts[i], group.rights[i]
+        for j in range(i, len(T)):
+            t2, L2, R2 = T[j], group.lefts[j], group.rights[j]
+            Pm = R1 @ S[:, t1.cols, t2.rows] @ L2
+            Qm = R2 @ S[:, t2.cols, t1.rows] @ L1
+            Pp = R1 @ S[:, t1.cols, t2.cols] @ np.swapaxes(R2, 1, 2)
+            Qp = np.swapaxes(L2, 1, 2) @ S[:, t2.rows, t1.rows] @ L1
+            K = None
+            for w1, a, b in group.entries[i]:
+                for w2, c, e in group.entries[j]:
+                    term = Pm[:, b[:, None], c[None, :]] * Qm[:, e[None, :], a[:, None]]
+                    term += Pp[:, b[:, None], e[None, :]] * Qp[:, c[None, :], a[:, None]]
+                    term *= np.outer(w1, w2)
+                    K = term if K is None else K + term
+            K *= 2.0 * t1.coef * t2.coef
+            n1, n2 = K.shape[1:]
+            for c in range(K.shape[0]):
+                u, v = int(group.nodes[i, c]), int(group.nodes[j, c])
+                su, sv = int(group.starts[i, c]), int(group.starts[j, c])
+                if u == v:
+                    _add(blocks, (u, u), slice(su, su + n1), slice(sv, sv + n2), K[c], widths)
+                    if i != j:
+                        _add(blocks, (u, u), slice(sv, sv + n2), slice(su, su + n1), K[c].T, widths)
+                elif pos[u] < pos[v]:
+                    _add(blocks, (u, v), slice(su, su + n1), slice(sv, sv + n2), K[c], widths)
+                else:
+                    _add(blocks, (v, u), slice(sv, sv + n2), slice(su, su + n1), K[c].T, widths)
+
+
+def _dense_blocks(group: _ConeGroup, scalings, columns: dict, pos, widths, blocks: dict) -> None:
+    r"""The dense method: :math:`H_c = B_c^TB_c`, :math:`B_c = [\operatorname{svec}(r_c^{-1}F_{c,i}r_c^{-T})]_i`
+    (scaled svec, so that inner products are traces), from the cone's rows of A."""
+    for c in group.cones:
+        block, runs, tri = columns[c]
+        r, q, w = tri
+        rti = scalings[c]
+        d = rti.shape[0]
+        F = np.zeros((block.shape[1], d, d))
+        F[:, r, q] = block.T * w
+        F[:, q, r] = block.T * w
+        B = (rti.T @ F @ rti)[:, r, q] / w
+        Hc = B @ B.T
+        for n1, s1, l1, k1 in runs:
+            for n2, s2, l2, k2 in runs:
+                if n1 == n2 or pos[n1] < pos[n2]:
+                    _add(blocks, (n1, n2), slice(s1, s1 + l1), slice(s2, s2 + l2), Hc[k1 : k1 + l1, k2 : k2 + l2], widths)
+
+
+class _NormalSolver:
+    """Factor of the normal matrix at one scaling W, with the dense rows and the border."""
+
+    def __init__(self, plan: StructuredPlan, W: dict, data: _Data):
+        o = plan.ordering
+        pos, widths = o.position, o.widths
+        blocks: dict = {}
+        scalings = [np.array(r) for r in W["rti"]]
+        for group in plan.cone_groups:
+            if group.dense:
+                _dense_blocks(group, scalings, data.columns, pos, widths, blocks)
+                continue
+            R = np.stack([scalings[c] for c in group.cones])
+            _group_blocks(group, R @ np.swapaxes(R, 1, 2), pos, widths, blocks)
+        dl = np.array(W["d"]).ravel()
+        for r, parts in data.local:
+            w = 1.0 / dl[r] ** 2
+            for a, ia, va in parts:
+                for b, ib, vb in parts:
+                    if pos[a] <= pos[b]:
+                        blk = blocks.get((a, b))
+                        if blk is None:
+                            blk = blocks[(a, b)] = np.zeros((widths[a], widths[b]))
+                        blk[np.ix_(ia, ib)] += w * np.outer(va, vb)
+        try:
+            self.factor = BlockCholesky(o, blocks)
+        except np.linalg.LinAlgError as exc:
+            raise ArithmeticError(f"normal matrix not positive definite ({exc})") from None
+        node_idx, border_idx = data.node_idx, data.border_idx
+        self.node_idx, self.border_idx, self.n = node_idx, border_idx, data.n
+        self.dense = dense = data.dense
+        if dense is not None:
+            rows, U = dense
+            Dinv = dl[rows] ** 2
+            self.Uy = {k: U[idx] for k, idx in enumerate(node_idx)}
+            self.Uz = U[border_idx]
+            self.Zy = self.factor.solve(self.Uy)
+            core = np.diag(Dinv) + sum(self.Uy[k].T @ self.Zy[k] for k in self.Uy)
+            nz = border_idx.size
+            small = np.zeros((len(rows) + nz, len(rows) + nz))
+            small[: len(rows), : len(rows)] = -core
+            small[: len(rows), len(rows) :] = self.Uz.T
+            small[len(rows) :, : len(rows)] = self.Uz
+            self.small = sla.lu_factor(small)
+            self.n_dense = len(rows)
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        ry = {k: r[idx] for k, idx in enumerate(self.node_idx)}
+        out = np.zeros(self.n)
+        xy = self.factor.solve(ry)
+        if self.dense is not None:
+            rhs = np.concatenate([-sum(self.Uy[k].T @ xy[k] for k in xy), r[self.border_idx]])
+            wz = sla.lu_solve(self.small, rhs)
+            w = wz[: self.n_dense]
+            for k in xy:
+                xy[k] = xy[k] - self.Zy[k] @ w
+            out[self.border_idx] = wz[self.n_dense :]
+        for k, idx in enumerate(self.node_idx):
+            out[idx] = xy[k]
+        return out
+
+
+@dataclass(frozen=True)
+class _Data:
+    """The CVXOPT data of a :class:`ConicForm` and what the KKT solver needs besides W."""
+
+    G: sp.coo_matrix
+    h: np.ndarray
+    dims: dict
+    new: np.ndarray
+    factor: np.ndarray
+    local: list  # orthant rows on at most two variables: (row, [(node, positions, values)])
+    dense: tuple | None  # (rows, U) of the dense orthant rows
+    node_idx: list  # scalars of each node
+    border_idx: np.ndarray  # scalars of the border variables
+    columns: dict  # dense-method cones: (A_c, node runs, svec pattern)
+    n: int  # scalar unknowns
+
+
+def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
+    new, factor, dims = _row_map(form)
+    A = form.A.tocoo()
+    mG = dims["l"] + sum(d * d for d in dims["s"])
+    n = form.q.size
+    G = sp.coo_matrix((A.data * factor[A.row], (new[A.row], A.col)), shape=(mG, n))
+    h = np.zeros(mG)
+    h[new] = form.b * factor
+    Acsr = form.A.tocsr()
+    Al = Acsr[np.nonzero(new < dims["l"])[0]]
+    node_idx = _node_indices(plan, form)
+    where = np.full(n, -1, dtype=np.int64)
+    within = np.zeros(n, dtype=np.int64)
+    for k, idx in enumerate(node_idx):
+        where[idx] = k
+        within[idx] = np.arange(idx.size)
+    local = []
+    for r in plan.local_rows:
+        g = Al.getrow(r)
+        parts = []
+        for k in np.unique(where[g.indices]):
+            sel = where[g.indices] == k
+            parts.append((int(k), within[g.indices[sel]], g.data[sel]))
+        local.append((r, parts))
+    dense_rows = [r for r in range(dims["l"]) if r not in set(plan.local_rows)]
+    dense = (dense_rows, Al[dense_rows].toarray().T) if dense_rows else None
+    border_idx = (
+        np.concatenate([np.arange(form.offsets[v], form.offsets[v] + v.size) for v in plan.border])
+        if plan.border else np.zeros(0, dtype=np.int64)
+    )
+    psd_rows = [(first, d) for first, d, is_psd in form.lmi_rows if is_psd]
+    columns = {}
+    for group in plan.cone_groups:
+        for c in group.cones if group.dense else ():
+            first, d = psd_rows[c]
+            q = np.repeat(np.arange(d), np.arange(1, d + 1))
+            r = np.concatenate([np.arange(k + 1) for k in range(d)])
+            block, runs = _cone_columns(Acsr[first : first + r.size], where, within)
+            columns[c] = (block, runs, (r, q, np.where(r == q, 1.0, 1.0 / _SQRT2)))
+    return _Data(G, h, dims, new, factor, local, dense, node_idx, border_idx, columns, n)
+
+
+def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None = None) -> StructuredRun:
+    """Solve ``form`` with ``cvxopt.solvers.conelp`` and the structured KKT solver.
+
+    Parameters
+    ----------
+    form : ConicForm
+        From :func:`lmi.backends.sparse_clarabel.compile_sdp`.
+    plan : StructuredPlan
+        From :func:`plan_sdp` called with ``form``.
+    options : dict, optional
+        ``conelp`` options overriding :data:`DEFAULT_OPTIONS`.
+
+    Raises
+    ------
+    ValueError
+        An unknown option.
+    ImportError
+        CVXOPT is not installed.
+    """
+    import cvxopt
+    from cvxopt import blas, misc, solvers
+
+    opts = dict(DEFAULT_OPTIONS)
+    for key, value in (options or {}).items():
+        if key not in ("abstol", "reltol", "feastol", "maxiters", "refinement", "show_progress"):
+            raise ValueError(f"unknown conelp option {key!r}")
+        opts[key] = value
+    opts.setdefault("show_progress", False)
+    t0 = time.perf_counter()
+    data = _prepare(form, plan)
+    new, factor, dims, n = data.new, data.factor, data.dims, form.q.size
+    mG = dims["l"] + sum(d * d for d in dims["s"])
+    # G as a function (``conelp`` accepts one): building a cvxopt.spmatrix from millions of
+    # triplets takes longer than the solve.  Products with G^T see only the lower triangles
+    # of the PSD blocks, off-diagonal entries twice (CVXOPT's convention, its misc.sgemv).
+    Gcsr, GTcsr = data.G.tocsr(), data.G.T.tocsr()
+    weight = _lower_weights(dims)
+
+    def G(x, y, alpha=1.0, beta=0.0, trans="N"):
+        xa = np.array(x).ravel()
+        r = Gcsr @ xa if trans == "N" else GTcsr @ (weight * xa)
+        y[:] = cvxopt.matrix(alpha * r + beta * np.array(y).ravel()) if beta else cvxopt.matrix(alpha * r)
+
+    def kktsolver(W):
+        normal = _NormalSolver(plan, W, data)
+
+        def once(bx, bz):
+            v = cvxopt.matrix(bz)
+            misc.scale(v, W, trans="T", inverse="I")
+            misc.scale(v, W, inverse="I")
+            r = cvxopt.matrix(bx)
+            G(v, r, trans="T", beta=1.0)
+            ux = cvxopt.matrix(normal.solve(np.array(r).ravel()))
+            wz = cvxopt.matrix(bz)
+            G(ux, wz, alpha=1.0, beta=-1.0)
+            misc.scale(wz, W, trans="T", inverse="I")
+            return ux, wz
+
+        def residual(bx, bz, ux, wz):
+            uz = cvxopt.matrix(wz)
+            misc.scale(uz, W, inverse="I")
+            rx = cvxopt.matrix(bx)
+            G(uz, rx, trans="T", alpha=-1.0, beta=1.0)
+            rz = cvxopt.matrix(wz)
+            misc.scale(rz, W, trans="T")
+            G(ux, rz, alpha=-1.0, beta=1.0)
+            rz += bz
+            return rx, rz
+
+        def f(x, y, z):
+            bx, bz = cvxopt.matrix(x), cvxopt.matrix(z)
+            scale = max(blas.nrm2(bx), blas.nrm2(bz), 1e-300)
+            ux, wz = once(bx, bz)
+            for _ in range(REFINEMENT_STEPS):
+                rx, rz = residual(bx, bz, ux, wz)
+                if max(blas.nrm2(rx), blas.nrm2(rz)) <= REFINEMENT_TOL * scale:
+                    break
+                dx, dz = once(rx, rz)
+                ux += dx
+                wz += dz
+            x[:] = ux
+            z[:] = wz
+
+        return f
+
+    # Single-threaded BLAS: on blocks of these sizes threads cost more in synchronization
+    # than they gain (Cholesky of a 300 x 300 block 20x, of 990 x 990 5x slower threaded on
+    # two loaded cores, measured); on an idle machine this forgoes at most the core count.
+    with threadpool_limits(limits=1, user_api="blas"):
+        sol = solvers.conelp(cvxopt.matrix(form.q), G, cvxopt.matrix(data.h), dims, kktsolver=kktsolver, options=opts)
+    elapsed = time.perf_counter() - t0
+    status = str(sol["status"])
+    x = np.array(sol["x"]).ravel() if sol["x"] is not None else np.full(n, math.nan)
+    zc = np.array(sol["z"]).ravel() if sol["z"] is not None else np.full(mG, math.nan)
+    z = zc[new] / factor
+    info = {
+        key: float(sol[name]) if sol.get(name) is not None else math.nan
+        for key, name in (("gap", "gap"), ("gap_rel", "relative gap"), ("res_primal", "primal infeasibility"),
+                          ("res_dual", "dual infeasibility"))
+    }
+    pobj = sol.get("primal objective")
+    dobj = sol.get("dual objective")
+    return StructuredRun(
+        status=status,
+        x=x,
+        z=z,
+        objective=(float(pobj) if pobj is not None else math.nan) + form.objective_constant,
+        dual_objective=(float(dobj) if dobj is not None else math.nan) + form.objective_constant,
+        iterations=int(sol.get("iterations") or 0),
+        solve_time_s=elapsed,
+        info=info,
+    )

@@ -1,0 +1,190 @@
+"""The structured interior-point path (lmi.backends.structured) against independent references.
+
+* The block normal matrix against the dense product :math:`G^T(W^TW)^{-1}G` evaluated with
+  CVXOPT's own scaling and matrix-vector operators (an independent evaluation of the same
+  matrix), for both the term and the dense per-cone methods.
+* The block Cholesky factorization against a dense solve (NumPy LAPACK).
+* Optimal values against Clarabel (a different interior-point method, on the full KKT
+  system by sparse LDL), and the cyclic H2 state-feedback LMI against the periodic Riccati
+  optimum (periodic.design.h2_feedback: orthogonal pencil reduction, no LMI).
+* Infeasible and unbounded problems: the typed errors of Clarabel's path.
+
+CVXOPT is an optional dependency; without it these tests are skipped.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+cvxopt = pytest.importorskip("cvxopt")
+
+from cvxopt import misc  # noqa: E402
+
+from lmi.backends import structured  # noqa: E402
+from lmi.backends.block_cholesky import BlockCholesky, block_ordering  # noqa: E402
+from lmi.backends.solvers import solve_sdp  # noqa: E402
+from lmi.backends.sparse_clarabel import compile_sdp  # noqa: E402
+from lmi.design.robust import robust_state_feedback  # noqa: E402
+from lmi.design.selection import choose_solver  # noqa: E402
+from lmi.design.state_feedback import lmi_state_feedback  # noqa: E402
+from lmi.errors import InfeasibleLMIError  # noqa: E402
+from lmi.formulations.robust import robust_state_feedback_lmi  # noqa: E402
+from lmi.formulations.state_feedback import state_feedback_riccati_lmi  # noqa: E402
+from lmi.problem import LMI, SDP, Variable, trace  # noqa: E402
+from periodic import DiscretePeriodicSystem  # noqa: E402
+from periodic.design.h2_feedback import h2_state_feedback  # noqa: E402
+from periodic.errors import InvalidArgumentError  # noqa: E402
+
+
+def plant(rng, N=3, n=3, mw=2, m=1, scale=0.9):
+    A = scale * rng.standard_normal((N, n, n)) / np.sqrt(n)
+    B = np.concatenate([rng.standard_normal((N, n, mw)), rng.standard_normal((N, n, m))], axis=2)
+    C1 = np.concatenate([rng.standard_normal((N, 2, n)), np.zeros((N, m, n))], axis=1)
+    D = np.zeros((N, 2 + m, mw + m))
+    D[:, 2:, mw:] = np.eye(m)
+    D[:, :2, :mw] = 0.2 * rng.standard_normal((N, 2, mw))
+    return DiscretePeriodicSystem(A, B, C1, D, ncon=m)
+
+
+def random_scaling(rng, dims):
+    W = {"d": cvxopt.matrix(rng.uniform(0.5, 2.0, dims["l"])), "v": [], "beta": [], "r": [], "rti": []}
+    W["di"] = cvxopt.matrix(1.0 / np.array(W["d"]))
+    for d in dims["s"]:
+        r = np.eye(d) + 0.3 * rng.standard_normal((d, d))
+        W["r"].append(cvxopt.matrix(r))
+        W["rti"].append(cvxopt.matrix(np.linalg.inv(r).T))
+    return W
+
+
+def dense_normal_matrix(data, W):
+    """:math:`G^T(W^TW)^{-1}G` column by column with CVXOPT's operators."""
+    G = cvxopt.spmatrix(data.G.data.tolist(), data.G.row.tolist(), data.G.col.tolist(), data.G.shape)
+    n, m = data.n, data.G.shape[0]
+    H = np.zeros((n, n))
+    for i in range(n):
+        e = cvxopt.matrix(0.0, (n, 1))
+        e[i] = 1.0
+        v = cvxopt.matrix(0.0, (m, 1))
+        misc.sgemv(G, e, v, data.dims)
+        misc.scale(v, W, trans="T", inverse="I")
+        misc.scale(v, W, inverse="I")
+        out = cvxopt.matrix(0.0, (n, 1))
+        misc.sgemv(G, v, out, data.dims, trans="T")
+        H[:, i] = np.array(out).ravel()
+    return H
+
+
+def small_problems(rng):
+    return {
+        "robust, 2 vertices, N = 3": robust_state_feedback_lmi([plant(rng), plant(rng)]).sdp,
+        "Riccati LMI, 2 segments": state_feedback_riccati_lmi(plant(rng, N=4), segments=2).sdp,
+    }
+
+
+@pytest.mark.parametrize("dense", [False, True])
+def test_block_normal_matrix_equals_the_dense_product(rng, dense):
+    """Independent evaluation: CVXOPT's sgemv and scale applied to unit vectors."""
+    for name, sdp in small_problems(rng).items():
+        plan = structured.plan_sdp(sdp)
+        plan = dataclasses.replace(plan, cone_groups=tuple(dataclasses.replace(g, dense=dense) for g in plan.cone_groups))
+        data = structured._prepare(compile_sdp(sdp), plan)
+        W = random_scaling(rng, data.dims)
+        H = dense_normal_matrix(data, W)
+        x = rng.standard_normal(data.n)
+        got = structured._NormalSolver(plan, W, data).solve(H @ x)
+        assert np.linalg.norm(got - x) <= 1e-7 * np.linalg.norm(x) * max(1.0, np.linalg.cond(H) * 1e-8), name
+
+
+def test_block_cholesky_on_a_ring_equals_a_dense_solve(rng):
+    """Independent method: numpy.linalg.solve of the assembled matrix (a ring of 6 blocks plus a chord)."""
+    widths = [3, 4, 2, 5, 3, 2]
+    edges = [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (0, 3)]
+    off = np.concatenate([[0], np.cumsum(widths)])
+    M = np.zeros((off[-1], off[-1]))
+    for a, b in edges + [(i, i) for i in range(6)]:
+        B = rng.standard_normal((widths[a], widths[b]))
+        M[off[a] : off[a + 1], off[b] : off[b + 1]] += B
+        M[off[b] : off[b + 1], off[a] : off[a + 1]] += B.T
+    M += off[-1] * np.eye(off[-1])
+    o = block_ordering(widths, edges)
+    blocks = {
+        (a, b): M[off[a] : off[a + 1], off[b] : off[b + 1]].copy()
+        for a in range(6) for b in range(6)
+        if o.position[a] <= o.position[b] and np.any(M[off[a] : off[a + 1], off[b] : off[b + 1]])
+    }
+    r = rng.standard_normal(off[-1])
+    x = BlockCholesky(o, blocks).solve({k: r[off[k] : off[k + 1]] for k in range(6)})
+    np.testing.assert_allclose(np.concatenate([x[k] for k in range(6)]), np.linalg.solve(M, r), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("vertices, N, n", [(2, 3, 3), (3, 2, 2), (4, 4, 3)])
+def test_robust_lmi_optimum_agrees_with_clarabel(rng, vertices, N, n):
+    """Independent solver: Clarabel on the same SDP (full KKT, sparse LDL); 1e-6 relative."""
+    sdp = robust_state_feedback_lmi([plant(rng, N=N, n=n) for _ in range(vertices)]).sdp
+    ref = solve_sdp(sdp, "clarabel")
+    got = solve_sdp(sdp, "structured")
+    assert got.solver == "structured" and got.status in ("solved", "almost solved")
+    assert abs(got.objective - ref.objective) <= 1e-6 * abs(ref.objective)
+    assert sdp.violations(got.values)["lmi"] <= 1e-6 * max(1.0, abs(ref.objective))
+
+
+def test_robust_design_on_the_structured_path_certifies_every_vertex(rng):
+    """Independent check: the closed loops' periodic-Lyapunov H2 at every vertex (certify_vertices)
+    stays below the guaranteed cost, which equals Clarabel's to 1e-6."""
+    vs = [plant(rng), plant(rng), plant(rng)]
+    ref = robust_state_feedback(vs, solver="clarabel")
+    got = robust_state_feedback(vs, solver="structured")
+    assert got.solver["name"] == "structured" and len(got.vertices) == 3
+    assert got.details["guaranteed_cost"] == pytest.approx(ref.details["guaranteed_cost"], rel=1e-6)
+    assert all(v.h2_certified <= v.h2_guaranteed * (1 + 1e-6) for v in got.vertices)
+
+
+def test_cyclic_h2_state_feedback_equals_the_riccati_optimum(rng):
+    """Independent reference: the stabilizing periodic Riccati solution (h2_state_feedback)."""
+    p = plant(rng, N=6, n=4, mw=2, m=1, scale=1.2)
+    ref = h2_state_feedback(p).h2_closed_loop
+    r = lmi_state_feedback(p, form="riccati", solver="structured")
+    assert r.solver["name"] == "structured" and r.details["segment_boundaries"] == list(range(7))
+    assert r.objective == pytest.approx(ref, rel=1e-6)
+    assert r.certificate.h2 == pytest.approx(ref, rel=1e-6)
+
+
+def _infeasible() -> SDP:
+    x = Variable.sym("x", 1)
+    # x >= 0, -x >= 0 and x * (-x) >= 1: no x
+    return SDP("infeasible", trace(x), (LMI.from_blocks("a", [[x, np.ones((1, 1))], [None, -1.0 * x]]),))
+
+
+def _unbounded() -> SDP:
+    X = Variable.sym("X", 2)
+    return SDP("unbounded", -1.0 * trace(X), (LMI.from_blocks("psd", [[X]]),))
+
+
+@pytest.mark.parametrize("make, which", [(_infeasible, "primal"), (_unbounded, "dual")])
+def test_infeasible_and_unbounded_are_the_typed_errors_of_clarabel(make, which):
+    """Reference: Clarabel's path on the same problem raises the same error (closed form: no x / X = tI, t -> inf)."""
+    for solver in ("clarabel", "structured"):
+        with pytest.raises(InfeasibleLMIError) as info:
+            solve_sdp(make(), solver)
+        assert info.value.which == which, solver
+
+
+def test_bad_input_is_a_typed_error_naming_the_argument(rng):
+    """Closed form: an unknown conelp option and an unknown solver name are rejected before solving."""
+    sdp = robust_state_feedback_lmi([plant(rng)]).sdp
+    with pytest.raises(InvalidArgumentError, match="settings"):
+        solve_sdp(sdp, "structured", settings={"no_such_option": 1})
+    with pytest.raises(InvalidArgumentError, match="solver"):
+        robust_state_feedback([plant(rng)], solver="structure")
+
+
+def test_auto_path_is_reported_and_small_problems_stay_on_clarabel(rng):
+    """Closed form of the cost model: on a 2-vertex, N = 3 problem both paths factor the same
+    small ring, and Clarabel's model (no per-block overhead) is the cheaper; the choice is reported."""
+    vs = [plant(rng), plant(rng)]
+    choice = choose_solver(robust_state_feedback_lmi(vs).sdp)
+    assert choice.solver == "clarabel" and "modelled" in choice.reason
+    r = robust_state_feedback(vs)
+    assert r.solver["name"] == "clarabel" and r.details["solver_choice"]["solver"] == "clarabel"
+    assert r.solver["path"]["reason"] == choice.reason
