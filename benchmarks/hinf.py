@@ -172,6 +172,14 @@ def main() -> None:
         f"(tolerance 2 rtol = {2 * RTOL:.0e}); the baseline's tolerance bracket [{base:.15g}, {base_hi:.15g}] "
         f"(not proved) overlaps our proved bracket: {overlap}"
     )
+    if not overlap:
+        # Who is right: sigma_max at our peak frequency, by the baseline's own dense formula.
+        G = Cl @ np.linalg.solve(np.exp(1j * ours.peak_frequency) * np.eye(Phi.shape[0]) - Phi, Bl) + Dl
+        s_at = float(np.linalg.svd(G, compute_uv=False)[0])
+        print(
+            f"            sigma_max of the lifted system at our peak frequency (dense, independent of ours) = "
+            f"{s_at:.15g}: {'above the baseline: its midpoint rule stopped short of the peak' if s_at > base_hi else 'not above the baseline'}"
+        )
     print(f"time ratio ours / baseline = {t_ours / t_base:.1f} (level set alone: {d['time_search_s'] / t_base:.1f})")
 
 

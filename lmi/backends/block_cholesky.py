@@ -143,24 +143,37 @@ class BlockCholesky:
     def __init__(self, ordering: BlockOrdering, blocks: dict):
         self.ordering = ordering
         self._diag = {}
-        self._upper = {}
+        #: per node k: U_k = L_kk^{-1} [H_kj ...] over its later neighbours (one array), and
+        #: the column offsets of the neighbours in it
+        self._U = {}
+        self._offsets = {}
+        widths = ordering.widths
         for k in ordering.order:
             Hkk = blocks.pop((k, k))
             Lkk = np.linalg.cholesky(0.5 * (Hkk + Hkk.T))
             self._diag[k] = Lkk
             nbrs = ordering.later[k]
-            U = []
-            for j in nbrs:
+            offsets = np.concatenate([[0], np.cumsum([widths[j] for j in nbrs])]).astype(int)
+            self._offsets[k] = offsets
+            if not nbrs:
+                self._U[k] = np.zeros((widths[k], 0))
+                continue
+            Hk = np.zeros((widths[k], offsets[-1]))
+            for a, j in enumerate(nbrs):
                 Hkj = blocks.pop((k, j), None)
-                if Hkj is None:
-                    Hkj = np.zeros((ordering.widths[k], ordering.widths[j]))
-                U.append(sla.solve_triangular(Lkk, Hkj, lower=True))
+                if Hkj is not None:
+                    Hk[:, offsets[a] : offsets[a + 1]] = Hkj
+            # one triangular solve and one product per node (not one per neighbour pair):
+            # large BLAS calls instead of thousands of small ones
+            U = sla.solve_triangular(Lkk, Hk, lower=True, check_finite=False)
+            self._U[k] = U
+            S = U.T @ U
             for a, j1 in enumerate(nbrs):
-                self._upper[(k, j1)] = U[a]
+                ra = slice(offsets[a], offsets[a + 1])
                 for b in range(a, len(nbrs)):
                     # nbrs are in elimination order, so (j1, nbrs[b]) is an upper block
                     key = (j1, nbrs[b])
-                    upd = U[a].T @ U[b]
+                    upd = S[ra, offsets[b] : offsets[b + 1]]
                     if key in blocks:
                         blocks[key] -= upd
                     else:
@@ -172,13 +185,17 @@ class BlockCholesky:
         r = {k: np.array(v, dtype=float, copy=True) for k, v in rhs.items()}
         y = {}
         for k in o.order:
-            y[k] = sla.solve_triangular(self._diag[k], r[k], lower=True)
-            for j in o.later[k]:
-                r[j] -= self._upper[(k, j)].T @ y[k]
+            y[k] = sla.solve_triangular(self._diag[k], r[k], lower=True, check_finite=False)
+            nbrs, off = o.later[k], self._offsets[k]
+            if nbrs:
+                t = self._U[k].T @ y[k]
+                for a, j in enumerate(nbrs):
+                    r[j] -= t[off[a] : off[a + 1]]
         x = {}
         for k in reversed(o.order):
             v = y[k]
-            for j in o.later[k]:
-                v = v - self._upper[(k, j)] @ x[j]
-            x[k] = sla.solve_triangular(self._diag[k], v, lower=True, trans="T")
+            nbrs = o.later[k]
+            if nbrs:
+                v = v - self._U[k] @ np.concatenate([x[j] for j in nbrs], axis=0)
+            x[k] = sla.solve_triangular(self._diag[k], v, lower=True, trans="T", check_finite=False)
         return x
