@@ -58,6 +58,7 @@ filter window), to follow a nonlinear run through its transient.
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, field
 
@@ -75,6 +76,10 @@ from plants.bo105_linearization import (
 
 from studio.workflows.bo105 import closed_loop as cl
 from studio.workflows.bo105.models import BLADE_SHIFT, CONTROL_STEPS, DECIMATION, MEASUREMENTS, SIM_STEPS, sensor_filter
+
+#: SciPy 1.12 renamed gmres' relative tolerance ``tol`` to ``rtol`` (``tol`` removed in 1.14);
+#: the lower bound of pyproject.toml (1.11.1) has only ``tol``.
+_GMRES_RTOL = "rtol" if "rtol" in inspect.signature(gmres).parameters else "tol"
 
 __all__ = [
     "ExactLoop",
@@ -464,7 +469,7 @@ def periodic_response(loop: ExactLoop, *, orders=(4, 8, 12), rtol: float = 1e-11
     def count(_):
         iters[0] += 1
 
-    z0, info = gmres(lhs, r, rtol=rtol, atol=0.0, restart=min(n, 300), maxiter=20, callback=count,
+    z0, info = gmres(lhs, r, **{_GMRES_RTOL: rtol}, atol=0.0, restart=min(n, 300), maxiter=20, callback=count,
                      callback_type="pr_norm")
     zN, _, ys = march(z0)
     resid = float(np.linalg.norm(zN - z0) / max(np.linalg.norm(z0), 1e-300))
