@@ -259,16 +259,21 @@ def _solve_direct(sdp: SDP, settings: dict) -> SDPSolution:
     except ValueError as exc:
         raise InvalidArgumentError("settings", str(exc)) from None
     status = _outcome(_CLARABEL_STATUS.get(run.status), run.status, "clarabel", sdp)
+    return _conic_solution(sdp, form, run, status, "clarabel", form.assembly_time_s, t0)
+
+
+def _conic_solution(sdp: SDP, form, run, status: str, solver: str, setup_s: float, t0: float) -> SDPSolution:
+    """The :class:`SDPSolution` of a solve of the sparse conic form (Clarabel or structured)."""
     return SDPSolution(
         values=form.unpack(run.x),
         lmi_duals=form.lmi_duals(run.z),
         objective=run.objective,
         status=status,
         raw_status=run.status,
-        solver="clarabel",
+        solver=solver,
         iterations=run.iterations,
         solve_time_s=run.solve_time_s,
-        setup_time_s=form.assembly_time_s,
+        setup_time_s=setup_s,
         total_time_s=time.perf_counter() - t0,
         sizes=sdp.summary(),
     )
@@ -358,19 +363,7 @@ def _solve_structured(sdp: SDP, settings: dict, memory_check: bool) -> SDPSoluti
     except ArithmeticError as exc:
         raise InaccurateSolveError(f"{sdp.name}: structured failed ({type(exc).__name__}: {exc})", status="solver_error") from None
     status = _outcome(_structured_kind(run), run.status, "structured", sdp)
-    return SDPSolution(
-        values=form.unpack(run.x),
-        lmi_duals=form.lmi_duals(run.z),
-        objective=run.objective,
-        status=status,
-        raw_status=run.status,
-        solver="structured",
-        iterations=run.iterations,
-        solve_time_s=run.solve_time_s,
-        setup_time_s=setup,
-        total_time_s=time.perf_counter() - t0,
-        sizes=sdp.summary(),
-    )
+    return _conic_solution(sdp, form, run, status, "structured", setup, t0)
 
 
 def solve_sdp(sdp: SDP, solver: str = "clarabel", *, settings: dict | None = None) -> SDPSolution:

@@ -41,7 +41,7 @@ import scipy.sparse as sp
 
 from lmi.problem import SDP, LMI, Affine, Term, Variable
 
-__all__ = ["ConicForm", "compile_sdp", "solve_conic", "ClarabelRun"]
+__all__ = ["ConicForm", "compile_sdp", "solve_conic", "ConicRun"]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -270,8 +270,10 @@ def compile_sdp(sdp: SDP) -> ConicForm:
 
 
 @dataclass(frozen=True)
-class ClarabelRun:
-    """Raw outcome of one Clarabel solve of a :class:`ConicForm`."""
+class ConicRun:
+    """Raw outcome of one interior-point solve of a :class:`ConicForm` (Clarabel here, or the
+    structured path of :mod:`lmi.backends.structured`); ``z`` is in the form's row layout
+    (scaled svec), so :meth:`ConicForm.lmi_duals` reads it."""
 
     status: str
     x: np.ndarray
@@ -283,7 +285,7 @@ class ClarabelRun:
     info: dict
 
 
-def solve_conic(form: ConicForm, settings: dict | None = None) -> ClarabelRun:
+def solve_conic(form: ConicForm, settings: dict | None = None) -> ConicRun:
     """Solve ``form`` with ``clarabel.DefaultSolver``; ``settings`` are Clarabel settings.
 
     Raises ``ValueError`` naming an unknown setting.
@@ -300,7 +302,7 @@ def solve_conic(form: ConicForm, settings: dict | None = None) -> ClarabelRun:
     sol = solver.solve()
     # Residual diagnostics (Clarabel >= 0.11 has get_info; older versions report NaN here).
     info = solver.get_info() if hasattr(solver, "get_info") else None
-    return ClarabelRun(
+    return ConicRun(
         status=str(sol.status),
         x=np.asarray(sol.x),
         z=np.asarray(sol.z),

@@ -82,10 +82,10 @@ import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering
-from lmi.backends.sparse_clarabel import ConicForm, _scalar_map
+from lmi.backends.sparse_clarabel import ConicForm, ConicRun, _scalar_map
 from lmi.problem import SDP, Variable
 
-__all__ = ["available", "StructuredPlan", "plan_sdp", "StructuredRun", "solve_structured", "DEFAULT_OPTIONS"]
+__all__ = ["available", "StructuredPlan", "plan_sdp", "solve_structured", "DEFAULT_OPTIONS"]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -391,24 +391,6 @@ def plan_sdp(sdp: SDP) -> StructuredPlan:
     )
 
 
-@dataclass(frozen=True)
-class StructuredRun:
-    """Raw outcome of one ``conelp`` solve (the counterpart of ``ClarabelRun``).
-
-    ``z`` is in the row layout of the :class:`ConicForm` (Clarabel's scaled svec), so
-    :meth:`ConicForm.lmi_duals` reads it.
-    """
-
-    status: str
-    x: np.ndarray
-    z: np.ndarray
-    objective: float
-    dual_objective: float
-    iterations: int
-    solve_time_s: float
-    info: dict
-
-
 def _row_map(form: ConicForm) -> tuple[np.ndarray, np.ndarray, dict]:
     """Clarabel row -> CVXOPT row (orthant rows first, PSD cones as full column-major
     matrices whose lower triangle holds the entries) and the factor from scaled svec."""
@@ -636,7 +618,7 @@ def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
     return _Data(G, h, dims, new, factor, local, dense, node_idx, border_idx, columns, n)
 
 
-def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None = None) -> StructuredRun:
+def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None = None) -> ConicRun:
     """Solve ``form`` with ``cvxopt.solvers.conelp`` and the structured KKT solver.
 
     Parameters
@@ -738,7 +720,7 @@ def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None
     }
     pobj = sol.get("primal objective")
     dobj = sol.get("dual objective")
-    return StructuredRun(
+    return ConicRun(
         status=status,
         x=x,
         z=z,
