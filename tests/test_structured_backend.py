@@ -82,12 +82,27 @@ def small_problems(rng):
     }
 
 
-@pytest.mark.parametrize("dense", [False, True])
-def test_block_normal_matrix_equals_the_dense_product(rng, dense):
-    """Independent evaluation: CVXOPT's sgemv and scale applied to unit vectors."""
+def imposed(group, method):
+    """The cone group with the per-cone method imposed: "dense", or the term method with every
+    term pair in the "gathered" or the "outer" form (where it applies)."""
+    if method == "dense":
+        return dataclasses.replace(group, dense=True)
+    shapes = [t.vec_shape for t in group.template]
+    pairs, _ = structured._pair_plans(group.nodes, group.starts, group.entries, shapes, form=method)
+    if method == "outer":
+        assert any(shared is not None for shared, _ in pairs.values())
+    return dataclasses.replace(group, dense=False, pairs=pairs)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("method", ["gathered", "outer", "dense"])
+def test_block_normal_matrix_equals_the_dense_product(rng, monkeypatch, method, threads):
+    """Independent evaluation: CVXOPT's sgemv and scale applied to unit vectors; every formation
+    method, formed by one thread or shared between two."""
+    monkeypatch.setattr(structured, "idle_cores", lambda margin=0.5: threads)
     for name, sdp in small_problems(rng).items():
         plan = structured.plan_sdp(sdp)
-        plan = dataclasses.replace(plan, cone_groups=tuple(dataclasses.replace(g, dense=dense) for g in plan.cone_groups))
+        plan = dataclasses.replace(plan, cone_groups=tuple(imposed(g, method) for g in plan.cone_groups))
         data = structured._prepare(compile_sdp(sdp), plan)
         W = random_scaling(rng, data.dims)
         H = dense_normal_matrix(data, W)

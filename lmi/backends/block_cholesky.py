@@ -29,9 +29,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg.blas import dsyrk, dtrsm
+from scipy.linalg.lapack import dpotrf, dtrtrs
 
-__all__ = ["BlockOrdering", "block_ordering", "BlockCholesky"]
+__all__ = ["BlockOrdering", "block_ordering", "supernodes", "BlockCholesky"]
 
 
 @dataclass(frozen=True)
@@ -123,8 +124,37 @@ def _greedy(widths: tuple[int, ...], edges, score) -> BlockOrdering:
     return BlockOrdering(tuple(order), tuple(position), later, widths, float(flops), int(entries))
 
 
+def supernodes(ordering: BlockOrdering) -> tuple[tuple[int, ...], ...]:
+    """Runs of nodes, consecutive in elimination order, that factor as one dense block.
+
+    Node k joins the run of the node eliminated just before it, j, when k is j's first later
+    neighbour and the rest of j's later neighbours are exactly k's (the fundamental
+    supernodes of the filled graph; e.g. the vertex Lyapunov matrices of one step of a
+    robust LMI).  Factoring a run at once gives the same factor with fewer, larger BLAS calls.
+    """
+    runs: list[list[int]] = []
+    for k in ordering.order:
+        if runs:
+            j = runs[-1][-1]
+            later = ordering.later[j]
+            if later and later[0] == k and later[1:] == ordering.later[k]:
+                runs[-1].append(k)
+                continue
+        runs.append([k])
+    return tuple(tuple(r) for r in runs)
+
+
 class BlockCholesky:
     r""":math:`H = U^TU` of a block-sparse SPD matrix on a :class:`BlockOrdering`.
+
+    The nodes are factored by supernodes (:func:`supernodes`).  Supernode k in elimination
+    order: :math:`H_{kk} = R_k^TR_k` (LAPACK ``potrf``, upper),
+    :math:`U_k = R_k^{-T}[H_{kj}]_{j\in\text{later}(k)}` (one ``trsm``) and the update
+    :math:`H_{jl} \mathrel{-}= (U_k^TU_k)_{jl}` of its later neighbours (one ``syrk``: the
+    update is symmetric, so only its upper triangle is formed -- half the flops of a general
+    product).  Only the upper triangles of the diagonal blocks are read.  The triangular
+    solves call LAPACK ``trtrs`` directly: a ring of a few hundred small nodes makes the
+    checking wrapper of :func:`scipy.linalg.solve_triangular` cost more than the solves.
 
     Parameters
     ----------
@@ -142,32 +172,41 @@ class BlockCholesky:
 
     def __init__(self, ordering: BlockOrdering, blocks: dict):
         self.ordering = ordering
-        self._diag = {}
-        #: per node k: U_k = L_kk^{-1} [H_kj ...] over its later neighbours (one array), and
-        #: the column offsets of the neighbours in it
-        self._U = {}
-        self._offsets = {}
+        self.supernodes = supernodes(ordering)
         widths = ordering.widths
-        for k in ordering.order:
-            Hkk = blocks.pop((k, k))
-            Lkk = np.linalg.cholesky(0.5 * (Hkk + Hkk.T))
-            self._diag[k] = Lkk
-            nbrs = ordering.later[k]
+        #: per supernode (by index): R, U = R^{-T} [H_kj ...] over its later neighbours, the
+        #: member offsets and the neighbour column offsets
+        self._R, self._U, self._members, self._offsets = [], [], [], []
+        for run in self.supernodes:
+            members = np.concatenate([[0], np.cumsum([widths[k] for k in run])]).astype(int)
+            nbrs = ordering.later[run[-1]]
             offsets = np.concatenate([[0], np.cumsum([widths[j] for j in nbrs])]).astype(int)
-            self._offsets[k] = offsets
+            D = np.zeros((members[-1], members[-1]), order="F")
+            Hk = np.zeros((members[-1], offsets[-1]), order="F")
+            for a, k in enumerate(run):
+                rows = slice(members[a], members[a + 1])
+                for b in range(a, len(run)):
+                    Hkj = blocks.pop((k, run[b]), None)
+                    if Hkj is not None:
+                        D[rows, members[b] : members[b + 1]] = Hkj
+                for c, j in enumerate(nbrs):
+                    Hkj = blocks.pop((k, j), None)
+                    if Hkj is not None:
+                        Hk[rows, offsets[c] : offsets[c + 1]] = Hkj
+            R, info = dpotrf(D, lower=0, clean=1, overwrite_a=1)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"block {run[0]} of the normal matrix is not positive definite")
+            self._R.append(R)
+            self._members.append(members)
+            self._offsets.append(offsets)
             if not nbrs:
-                self._U[k] = np.zeros((widths[k], 0))
+                self._U.append(np.zeros((members[-1], 0)))
                 continue
-            Hk = np.zeros((widths[k], offsets[-1]))
-            for a, j in enumerate(nbrs):
-                Hkj = blocks.pop((k, j), None)
-                if Hkj is not None:
-                    Hk[:, offsets[a] : offsets[a + 1]] = Hkj
-            # one triangular solve and one product per node (not one per neighbour pair):
-            # large BLAS calls instead of thousands of small ones
-            U = sla.solve_triangular(Lkk, Hk, lower=True, check_finite=False)
-            self._U[k] = U
-            S = U.T @ U
+            # one triangular solve and one symmetric rank-k update per supernode (not one per
+            # neighbour pair): large BLAS calls instead of thousands of small ones
+            U = dtrsm(1.0, R, Hk, lower=0, trans_a=1, overwrite_b=1)
+            self._U.append(U)
+            S = dsyrk(1.0, U, trans=1, lower=0)
             for a, j1 in enumerate(nbrs):
                 ra = slice(offsets[a], offsets[a + 1])
                 for b in range(a, len(nbrs)):
@@ -183,19 +222,24 @@ class BlockCholesky:
         """Solve :math:`Hx = r` for ``rhs`` = node -> array (widths[node], ...); returns x likewise."""
         o = self.ordering
         r = {k: np.array(v, dtype=float, copy=True) for k, v in rhs.items()}
-        y = {}
-        for k in o.order:
-            y[k] = sla.solve_triangular(self._diag[k], r[k], lower=True, check_finite=False)
-            nbrs, off = o.later[k], self._offsets[k]
+        y = []
+        for s, run in enumerate(self.supernodes):
+            rs = r[run[0]] if len(run) == 1 else np.concatenate([r[k] for k in run], axis=0)
+            ys = dtrtrs(self._R[s], rs, lower=0, trans=1)[0]
+            y.append(ys)
+            nbrs, off = o.later[run[-1]], self._offsets[s]
             if nbrs:
-                t = self._U[k].T @ y[k]
+                t = self._U[s].T @ ys
                 for a, j in enumerate(nbrs):
                     r[j] -= t[off[a] : off[a + 1]]
         x = {}
-        for k in reversed(o.order):
-            v = y[k]
-            nbrs = o.later[k]
+        for s in range(len(self.supernodes) - 1, -1, -1):
+            run, v = self.supernodes[s], y[s]
+            nbrs = o.later[run[-1]]
             if nbrs:
-                v = v - self._U[k] @ np.concatenate([x[j] for j in nbrs], axis=0)
-            x[k] = sla.solve_triangular(self._diag[k], v, lower=True, trans="T", check_finite=False)
+                v = v - self._U[s] @ np.concatenate([x[j] for j in nbrs], axis=0)
+            xs = dtrtrs(self._R[s], v, lower=0, trans=0)[0]
+            m = self._members[s]
+            for a, k in enumerate(run):
+                x[k] = xs[m[a] : m[a + 1]]
         return x

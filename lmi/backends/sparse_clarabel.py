@@ -31,6 +31,7 @@ against the cvxpy path on the same formulation.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -71,9 +72,24 @@ def _scalar_map(term: Term) -> np.ndarray:
     return a + b * v.shape[0]
 
 
+#: Below this many entries, a term's coefficient matrix is formed densely with NumPy: the
+#: robust rotor LMI has thousands of small terms, for which building SciPy sparse matrices
+#: took longer than the products themselves.
+DENSE_TERM_ENTRIES = 1 << 18
+
+
 def _term_coefficients(term: Term):
     """d vec(term) / d scalars(V): dense array or sparse matrix, shape (r*c, V.size)."""
     ir, ic = term.inner_shape
+    r = ir if term.left is None else term.left.shape[0]
+    c = ic if term.right is None else term.right.shape[1]
+    if r * c * term.variable.size <= DENSE_TERM_ENTRIES:
+        left = np.eye(ir) if term.left is None else term.left
+        right = np.eye(ic) if term.right is None else term.right
+        K = np.kron(right.T, left) * term.scale  # d vec(term) / d vec(op(V))
+        Pi = np.zeros((ir * ic, term.variable.size))
+        Pi[np.arange(ir * ic), _scalar_map(term)] = 1.0
+        return K @ Pi
     Pi = sp.csr_matrix(
         (np.ones(ir * ic), (np.arange(ir * ic), _scalar_map(term))), shape=(ir * ic, term.variable.size)
     )
@@ -85,6 +101,7 @@ def _term_coefficients(term: Term):
     return (sp.kron(right_t, left, format="csr") * term.scale) @ Pi
 
 
+@functools.lru_cache(maxsize=256)
 def _selection(r: int, c: int, diagonal: bool, sqrt2: bool):
     """Rows of vec(E) (r x c, column-major) combined into the stored entries of a block.
 
@@ -185,6 +202,8 @@ class _Rows:
         """The stored entries of ``expr`` (S applied to vec(expr)) go to ``global_rows``."""
         for term in expr.terms:
             K = S @ _term_coefficients(term)
+            if isinstance(K, np.matrix):
+                K = np.asarray(K)
             if sp.issparse(K):
                 K = K.tocoo()
                 r, c, v = K.row, K.col, K.data

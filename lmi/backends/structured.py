@@ -64,7 +64,14 @@ structured solve as the preconditioner, up to :data:`REFINEMENT_STEPS` steps -- 
 restores the 14 iterations and the optimum to 3e-10 of Clarabel's.  Per PSD cone the
 cheaper of the term method above and the dense one (:math:`H_c = B_c^TB_c` from the
 cone's rows of the constraint matrix, for small cones on large variables, e.g. the noise
-blocks of a lifted Riccati LMI) is used, by the modelled costs of :func:`plan_sdp`.
+blocks of a lifted Riccati LMI) is used, by the modelled costs of :func:`plan_sdp`; and
+per term pair of the term method, the cheaper of two evaluations of the same entries:
+gathered cone by cone in the variables' own coordinates, in cache-sized slabs of rows; or,
+where several cones add to one block (the gain variables :math:`G_k, L_k` that all vertices
+of a robust LMI share), one batched product that sums those cones before the entries are
+taken (:func:`_outer_form`).  The formation is split over the idle cores by threads (NumPy
+releases the interpreter lock), the block factor uses them through BLAS; on a loaded
+machine both stay on one core (:func:`idle_cores`).
 CVXOPT is a dependency of the studio; :func:`available` says whether it imports here (a
 platform without its wheels falls back to Clarabel in the automatic choice).
 """
@@ -73,7 +80,9 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,10 +102,19 @@ _SQRT2 = math.sqrt(2.0)
 #: BLAS-3 flops; calibrated on the robust rotor LMI).
 GATHER_COST = 120.0
 
+#: Flop-equivalents per entry of the outer-product form of a term pair (one batched product
+#: summing the cones that share the block, one transposing copy, row and column takes), over
+#: the full (unsymmetrized) entries of each block: 1.3x the time per entry of the gathered
+#: form (measured on the robust rotor LMI), but on one block per group of sharing cones.
+OUTER_COST = 150.0
+
+#: The gathered form of a term with itself evaluates the upper triangle only.
+SYMMETRIC_SHARE = 0.6
+
 #: Iterative refinement of each KKT solve on the full system: at most this many steps,
 #: stopping once the relative residual is below :data:`REFINEMENT_TOL`.
 REFINEMENT_STEPS = 6
-REFINEMENT_TOL = 1e-13
+REFINEMENT_TOL = 1e-10
 
 #: ``conelp`` options of this path (tighter than CVXOPT's defaults, Clarabel's feasibility
 #: and gap tolerances: the periodic H2 optima are compared at 1e-6 relative; ``conelp``'s
@@ -145,8 +163,21 @@ class _ConeGroup:
     rights: tuple  # per term: (cones, c, d_j)
     template: tuple  # the _Term of the first cone, for slices, shapes, coef, pi
     entries: tuple  # per term: the nonzeros of pi, see _pi_entries
+    pairs: dict  # (i, j) -> (_SharedBlocks, or None for the gathered form; modelled cost)
+    weights: dict  # (i, j) -> per layer pair: 2 c_i c_j outer(w_i, w_j)
     dense: bool  # the dense method is the cheaper one for this layout
     cost: float  # modelled flop-equivalents of one formation of the whole group
+
+
+@dataclass(frozen=True)
+class _SharedBlocks:
+    """The cones of a term pair grouped by the normal-matrix block they add to: ``keys[g]`` =
+    (node of term i, node of term j, start of i, start of j) of group g, whose ``m`` cones are
+    ``perm[g m:(g + 1) m]``."""
+
+    keys: np.ndarray
+    perm: np.ndarray
+    m: int
 
 
 def _pi_entries(t: _Term) -> tuple:
@@ -285,13 +316,28 @@ def _merged(terms: list[_Term]) -> list[_Term]:
     return out
 
 
-def _pair_cost(entries, sizes) -> float:
-    """Modelled cost of the term method on one cone (flop-equivalents, :data:`GATHER_COST` per entry)."""
-    out = 0.0
-    for i in range(len(sizes)):
-        for j in range(i, len(sizes)):
-            out += GATHER_COST * len(entries[i]) * len(entries[j]) * sizes[i] * sizes[j]
-    return out
+def _pair_plans(nodes: np.ndarray, starts: np.ndarray, entries, shapes, form: str | None = None) -> tuple[dict, float]:
+    """Per term pair (i <= j) of a group: the cheaper of the gathered and the outer-product form
+    (:func:`_group_blocks`), and the modelled cost of one formation of the group by terms.
+    ``form`` = "gathered" or "outer" imposes one form (where the outer one applies)."""
+    cones = nodes.shape[1]
+    plans, cost = {}, 0.0
+    for i in range(len(entries)):
+        for j in range(i, len(entries)):
+            gathered = GATHER_COST * cones * sum(w1.size for w1, _, _ in entries[i]) * sum(
+                w2.size for w2, _, _ in entries[j]) * (SYMMETRIC_SHARE if i == j else 1.0)
+            keys = np.stack([nodes[i], nodes[j], starts[i], starts[j]], axis=1)
+            uniq, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+            full = shapes[i][0] * shapes[i][1] * shapes[j][0] * shapes[j][1]
+            outer = OUTER_COST * uniq.shape[0] * full
+            cheaper = outer < gathered if form is None else form == "outer"
+            if counts.min() == counts.max() and cheaper:
+                plans[(i, j)] = (_SharedBlocks(uniq, np.argsort(inverse.ravel(), kind="stable"), int(counts[0])), outer)
+                cost += outer
+            else:
+                plans[(i, j)] = (None, gathered)
+                cost += gathered
+    return plans, cost
 
 
 def _dense_cost(d: int, v: int) -> float:
@@ -325,20 +371,29 @@ def _cone_groups(psd, node_of: dict, start_of: dict) -> tuple[_ConeGroup, ...]:
         cones = np.array([c for c, _ in members])
         per = list(zip(*[terms for _, terms in members]))  # per term position: that term of every cone
         entries = tuple(_pi_entries(ts[0]) for ts in per)
-        sizes = [ts[0].pi.shape[1] if ts[0].pi is not None else ts[0].vec_shape[0] * ts[0].vec_shape[1] for ts in per]
         v = sum(var.size for var in psd[cones[0]].variables)
-        dense, pair = _dense_cost(d, v), _pair_cost(entries, sizes)
+        nodes = np.array([[t.node for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members))
+        starts = np.array([[t.start for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members))
+        pairs, by_terms = _pair_plans(nodes, starts, entries, [ts[0].vec_shape for ts in per])
+        coefs = [ts[0].coef for ts in per]
+        weights = {
+            (i, j): [[2.0 * coefs[i] * coefs[j] * np.outer(w1, w2) for w2, _, _ in entries[j]] for w1, _, _ in entries[i]]
+            for i, j in pairs
+        }
+        dense = len(cones) * _dense_cost(d, v)
         groups.append(
             _ConeGroup(
                 cones,
-                np.array([[t.node for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members)),
-                np.array([[t.start for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members)),
+                nodes,
+                starts,
                 tuple(np.stack([t.left for t in ts]) for ts in per),
                 tuple(np.stack([t.right for t in ts]) for ts in per),
                 tuple(ts[0] for ts in per),
                 entries,
-                dense < pair,
-                len(cones) * min(dense, pair),
+                pairs,
+                weights,
+                dense < by_terms,
+                min(dense, by_terms),
             )
         )
     return tuple(groups)
@@ -439,43 +494,114 @@ def _add(blocks: dict, key: tuple, rows: slice, cols: slice, value: np.ndarray, 
     blk[rows, cols] += value
 
 
-def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict) -> None:
+def _place(blocks: dict, K: np.ndarray, keys: np.ndarray, same_term: bool, pos, widths) -> None:
+    """Add ``K[g]`` to the block of ``keys[g]`` = (node u, node v, start in u, start in v): the upper block
+    triangle, so a lower block goes in transposed; a diagonal block from two different terms gets both."""
+    n1, n2 = K.shape[1:]
+    for g in range(K.shape[0]):
+        u, v, su, sv = (int(x) for x in keys[g])
+        if u == v:
+            _add(blocks, (u, u), slice(su, su + n1), slice(sv, sv + n2), K[g], widths)
+            if not same_term:
+                _add(blocks, (u, u), slice(sv, sv + n2), slice(su, su + n1), K[g].T, widths)
+        elif pos[u] < pos[v]:
+            _add(blocks, (u, v), slice(su, su + n1), slice(sv, sv + n2), K[g], widths)
+        else:
+            _add(blocks, (v, u), slice(sv, sv + n2), slice(su, su + n1), K[g].T, widths)
+
+
+def _outer_form(shared: _SharedBlocks, Pm, Qm, Pp, Qp) -> np.ndarray:
+    r"""The pair's block in full vec coordinates, summed over the cones that share it:
+    :math:`K[a + r_1b,\ c + r_2e] = \sum P_m[b, c]Q_m[e, a] + P_p[b, e]Q_p[c, a]`, each sum one
+    batched product over the ``m`` cones (an outer product when m = 1) and a transposing copy."""
+    groups, m = shared.keys.shape[0], shared.m
+    c1, r2 = Pm.shape[1:]
+    c2, r1 = Qm.shape[1:]
+
+    def summed(P, Q):
+        P = P[shared.perm].reshape(groups, m, -1)
+        Q = Q[shared.perm].reshape(groups, m, -1)
+        return np.swapaxes(P, 1, 2) @ Q
+
+    K = summed(Pm, Qm).reshape(groups, c1, r2, c2, r1).transpose(0, 1, 4, 3, 2).copy()
+    K += summed(Pp, Qp).reshape(groups, c1, c2, r2, r1).transpose(0, 1, 4, 2, 3)
+    return K.reshape(groups, c1 * r1, c2 * r2)
+
+
+#: Entries of one slab of the gathered form: rows are processed in slabs of about this
+#: size, so that the several passes over each slab stay in the processor's cache (twice as
+#: fast as whole arrays on the H2 state-feedback LMI at n = 44, measured).
+SLAB_ENTRIES = 1 << 17
+
+
+def _gathered(entries1, entries2, weights, Pm, Qm, Pp, Qp, symmetric: bool) -> np.ndarray:
+    r"""The gathered form of a term pair, cone by cone: :math:`K[c, s, u] = \sum w\,(P_m[c, b_s, c_u]
+    Q_m[c, e_u, a_s] + P_p[c, b_s, e_u]Q_p[c, c_u, a_s])` over the layers of both terms.
+
+    ``symmetric``: the pair of a term with itself, whose K is symmetric (then :math:`Q_m = P_m`
+    and :math:`P_p, Q_p` are symmetric); only the upper triangle is evaluated and mirrored.
+    """
+    cones, n1, n2 = Pm.shape[0], entries1[0][0].size, entries2[0][0].size
+    K = np.zeros((cones, n1, n2))
+    slab = max(1, SLAB_ENTRIES // (cones * n2))
+    for l1, (_, a, b) in enumerate(entries1):
+        for l2, (_, c, e) in enumerate(entries2):
+            w = weights[l1][l2]
+            for s0 in range(0, n1, slab):
+                rows = slice(s0, s0 + slab)
+                cols = slice(s0 if symmetric else 0, n2)
+                bs, as_, cu, eu = b[rows, None], a[rows, None], c[None, cols], e[None, cols]
+                term = Pm[:, bs, cu]
+                term *= Qm[:, eu, as_]
+                other = Pp[:, bs, eu]
+                other *= Qp[:, cu, as_]
+                term += other
+                term *= w[rows, cols]
+                K[:, rows, cols] += term
+    if symmetric:
+        lower = np.tril_indices(n1, -1)
+        K[:, lower[0], lower[1]] = K[:, lower[1], lower[0]]
+    return K
+
+
+def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, pairs) -> None:
     r"""Add :math:`[\operatorname{tr}(F_iSF_jS)]` of every cone of ``group`` (S: stacked
     scalings) to the upper blocks (the two trace identities of the module docstring).
 
     With :math:`M_1[a, b]`, :math:`M_2[c, e]` the entries behind scalars s and u, the
-    identities give :math:`H_{su} = 2c_1c_2\,(P_m[b, c]Q_m[e, a] + P_p[b, e]Q_p[c, a])`,
-    evaluated as gathered elementwise products (no Kronecker product is formed).
+    identities give :math:`H_{su} = 2c_1c_2\,(P_m[b, c]Q_m[e, a] + P_p[b, e]Q_p[c, a])`.  Per
+    term pair, the cheaper of two evaluations (:func:`_pair_plans`): gathered elementwise
+    products in the variables' own coordinates, cone by cone; or, when several cones add to
+    the same block (e.g. the gain variables shared by all vertices of a robust LMI), the
+    outer-product form of :func:`_outer_form`, which sums those cones in one product and
+    then takes the entries of ``pi``.  No Kronecker product of the matrices is formed.
+    ``pairs``: the term pairs (i, j) to add (a share of the work of :class:`_NormalSolver`).
     """
     T = group.template
-    for i in range(len(T)):
+    for i, j in pairs:
         t1, L1, R1 = T[i], group.lefts[i], group.rights[i]
-        for j in range(i, len(T)):
-            t2, L2, R2 = T[j], group.lefts[j], group.rights[j]
-            Pm = R1 @ S[:, t1.cols, t2.rows] @ L2
-            Qm = R2 @ S[:, t2.cols, t1.rows] @ L1
-            Pp = R1 @ S[:, t1.cols, t2.cols] @ np.swapaxes(R2, 1, 2)
-            Qp = np.swapaxes(L2, 1, 2) @ S[:, t2.rows, t1.rows] @ L1
-            K = None
-            for w1, a, b in group.entries[i]:
-                for w2, c, e in group.entries[j]:
-                    term = Pm[:, b[:, None], c[None, :]] * Qm[:, e[None, :], a[:, None]]
-                    term += Pp[:, b[:, None], e[None, :]] * Qp[:, c[None, :], a[:, None]]
-                    term *= np.outer(w1, w2)
+        t2, L2, R2 = T[j], group.lefts[j], group.rights[j]
+        Pm = R1 @ S[:, t1.cols, t2.rows] @ L2
+        Qm = R2 @ S[:, t2.cols, t1.rows] @ L1
+        Pp = R1 @ S[:, t1.cols, t2.cols] @ np.swapaxes(R2, 1, 2)
+        Qp = np.swapaxes(L2, 1, 2) @ S[:, t2.rows, t1.rows] @ L1
+        shared = group.pairs[(i, j)][0]
+        weights = group.weights[(i, j)]
+        K = None
+        if shared is not None:
+            full = _outer_form(shared, Pm, Qm, Pp, Qp)
+            r1, r2 = t1.vec_shape[0], t2.vec_shape[0]
+            for l1, (_, a, b) in enumerate(group.entries[i]):
+                rows = np.take(full, a + r1 * b, axis=1)
+                for l2, (_, c, e) in enumerate(group.entries[j]):
+                    term = np.take(rows, c + r2 * e, axis=2)
+                    term *= weights[l1][l2]
                     K = term if K is None else K + term
-            K *= 2.0 * t1.coef * t2.coef
-            n1, n2 = K.shape[1:]
-            for c in range(K.shape[0]):
-                u, v = int(group.nodes[i, c]), int(group.nodes[j, c])
-                su, sv = int(group.starts[i, c]), int(group.starts[j, c])
-                if u == v:
-                    _add(blocks, (u, u), slice(su, su + n1), slice(sv, sv + n2), K[c], widths)
-                    if i != j:
-                        _add(blocks, (u, u), slice(sv, sv + n2), slice(su, su + n1), K[c].T, widths)
-                elif pos[u] < pos[v]:
-                    _add(blocks, (u, v), slice(su, su + n1), slice(sv, sv + n2), K[c], widths)
-                else:
-                    _add(blocks, (v, u), slice(sv, sv + n2), slice(su, su + n1), K[c].T, widths)
+            keys = shared.keys
+        else:
+            K = _gathered(group.entries[i], group.entries[j], weights, Pm, Qm, Pp, Qp, i == j)
+            keys = np.stack([group.nodes[i], group.nodes[j], group.starts[i], group.starts[j]], axis=1)
+        _place(blocks, K, keys, i == j, pos, widths)
 
 
 def _dense_blocks(group: _ConeGroup, scalings, columns: dict, pos, widths, blocks: dict) -> None:
@@ -497,20 +623,73 @@ def _dense_blocks(group: _ConeGroup, scalings, columns: dict, pos, widths, block
                     _add(blocks, (n1, n2), slice(s1, s1 + l1), slice(s2, s2 + l2), Hc[k1 : k1 + l1, k2 : k2 + l2], widths)
 
 
+def idle_cores(margin: float = 0.5) -> int:
+    """Cores of this process's CPU set not busy with other work: from the 1-minute load average,
+    which counts this process (a core counts as idle when its load is below ``margin``)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return 1
+    return max(1, min(cores, int(cores - load + 1.0 + margin)))
+
+
+def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
+    """The upper blocks of the normal matrix from every PSD cone (orthant rows aside).
+
+    The work -- per cone group, the dense method or its term pairs -- is split into as many
+    shares of about equal modelled cost as :func:`idle_cores` allows, each formed by a thread
+    into blocks of its own (the NumPy products release the interpreter lock), then summed.
+    """
+    o = plan.ordering
+    pos, widths = o.position, o.widths
+    tasks = []
+    for group in plan.cone_groups:
+        if group.dense:
+            tasks.append((group.cost, group, None))
+        else:
+            tasks.extend((cost, group, pair) for pair, (_, cost) in group.pairs.items())
+    shares = [[] for _ in range(min(idle_cores(), len(tasks)) or 1)]
+    loads = [0.0] * len(shares)
+    for cost, group, pair in sorted(tasks, key=lambda t: -t[0]):
+        k = loads.index(min(loads))
+        shares[k].append((group, pair))
+        loads[k] += cost
+
+    def form(share) -> dict:
+        blocks: dict = {}
+        stacked = {}
+        for group, pair in share:
+            if pair is None:
+                _dense_blocks(group, scalings, columns, pos, widths, blocks)
+                continue
+            if id(group) not in stacked:
+                R = np.stack([scalings[c] for c in group.cones])
+                stacked[id(group)] = R @ np.swapaxes(R, 1, 2)
+            _group_blocks(group, stacked[id(group)], pos, widths, blocks, (pair,))
+        return blocks
+
+    if len(shares) == 1:
+        return form(shares[0])
+    with ThreadPoolExecutor(max_workers=len(shares)) as pool:
+        parts = list(pool.map(form, shares))
+    blocks = parts[0]
+    for part in parts[1:]:
+        for key, value in part.items():
+            if key in blocks:
+                blocks[key] += value
+            else:
+                blocks[key] = value
+    return blocks
+
+
 class _NormalSolver:
     """Factor of the normal matrix at one scaling W, with the dense rows and the border."""
 
     def __init__(self, plan: StructuredPlan, W: dict, data: _Data):
         o = plan.ordering
         pos, widths = o.position, o.widths
-        blocks: dict = {}
-        scalings = [np.array(r) for r in W["rti"]]
-        for group in plan.cone_groups:
-            if group.dense:
-                _dense_blocks(group, scalings, data.columns, pos, widths, blocks)
-                continue
-            R = np.stack([scalings[c] for c in group.cones])
-            _group_blocks(group, R @ np.swapaxes(R, 1, 2), pos, widths, blocks)
+        blocks = _formation(plan, [np.array(r) for r in W["rti"]], data.columns)
         dl = np.array(W["d"]).ravel()
         for r, parts in data.local:
             w = 1.0 / dl[r] ** 2
@@ -522,7 +701,10 @@ class _NormalSolver:
                             blk = blocks[(a, b)] = np.zeros((widths[a], widths[b]))
                         blk[np.ix_(ia, ib)] += w * np.outer(va, vb)
         try:
-            self.factor = BlockCholesky(o, blocks)
+            # BLAS threads only on an idle machine: OpenBLAS threads wait actively, and on a core
+            # that other work also uses they made a whole solve 2.6x slower (measured)
+            with threadpool_limits(limits=idle_cores(margin=0.25), user_api="blas"):
+                self.factor = BlockCholesky(o, blocks)
         except np.linalg.LinAlgError as exc:
             raise ArithmeticError(f"normal matrix not positive definite ({exc})") from None
         node_idx, border_idx = data.node_idx, data.border_idx
@@ -703,9 +885,9 @@ def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None
 
         return f
 
-    # Single-threaded BLAS: on blocks of these sizes threads cost more in synchronization
-    # than they gain (Cholesky of a 300 x 300 block 20x, of 990 x 990 5x slower threaded on
-    # two loaded cores, measured); on an idle machine this forgoes at most the core count.
+    # Single-threaded BLAS (the block factor alone may use the idle cores, _NormalSolver): the
+    # many small products of the path cost more in synchronization than they gain (Cholesky of
+    # a 300 x 300 block 20x, of 990 x 990 5x slower threaded on two loaded cores, measured).
     with threadpool_limits(limits=1, user_api="blas"):
         sol = solvers.conelp(cvxopt.matrix(form.q), G, cvxopt.matrix(data.h), dims, kktsolver=kktsolver, options=opts)
     elapsed = time.perf_counter() - t0
