@@ -80,7 +80,9 @@ total pitch :math:`\theta = \theta_c + \theta_{tw}(r/R - 0.75) + \phi`, pitch ra
 :math:`\dot\theta_c + \dot\phi`.  ``aero="design"``: quasi-steady loads, Drees inflow with
 :math:`\lambda_0` from momentum theory at the *target* thrust; ``aero="validation"``:
 Pitt--Peters dynamic inflow (3 states, shared by the four blades) and Jones' indicial lift
-deficiency (2 states per strip); ``aero="vacuum"``: no air (frequencies, authority).
+deficiency (2 states per strip); ``aero="wake"``: the validation model plus the
+higher-harmonic inflow of a prescribed tip-vortex wake ("Prescribed wake" below);
+``aero="vacuum"``: no air (frequencies, authority).
 Reverse flow is handled by the full-circle airfoil table and by the :math:`U_T/U` factor of
 the rate terms.
 
@@ -158,16 +160,72 @@ Design trim at :math:`\mu` = 0.23: :math:`(\theta_0, \theta_{1c}, \theta_{1s})` 
 propeller moment); 4/rev hub loads 15.7 N, 106 N m, 106 N m.  Validation trim:
 (5.51°, 0.78°, -2.11°); 4/rev hub loads 6.6 N, 78 N m, 77 N m.
 
-Known limits: the validation model changes the harmonic content of the loads but, without
-a wake (no blade--vortex interaction), it does not reproduce the tenfold increase seen
-with the free-wake code of Brillante et al. 2016 (Sec. 4.2); the indicial and dynamic-inflow lags
-rather attenuate the 4/rev loads.  Single torsion and lag modes; uniform blade; no
-dynamic stall.
+Prescribed wake (``aero="wake"``, :mod:`plants.bo105_wake`)
+-----------------------------------------------------------
+The validation model has no wake: it changes the harmonic content of the loads but lowers
+the 4/rev hub loads (the indicial and dynamic-inflow lags attenuate them), whereas the
+free-wake code of Brillante et al. 2016 (Sec. 4.2) raised them about tenfold.  Of the two
+remedies of issue #12 we built the prescribed tip-vortex wake, not a Peters--He finite-state
+inflow: it is the model Brillante et al. 2016 (Sec. 2.2) describe (tip vortices only, 80 %
+of the peak outer bound circulation, a 50 %-chord core aging by Squire's law, the far wake
+after 30° of age), and the blade--vortex interaction behind their increase is a localized
+event (a vortex passing within a chord of a blade) that a finite-state expansion of a few
+harmonics smears over the disk.
+
+``aero="wake"`` is the validation model (same states) with the strip inflow
+:math:`\lambda + \lambda_h(\psi_b, r)`, where :math:`\lambda_h` keeps the azimuthal
+harmonics :math:`k \ge 2` of the wake inflow :math:`\lambda_w` at every strip (the mean and
+1/rev are carried by Pitt--Peters and are not added twice), trigonometrically interpolated
+between the 140 samples (:class:`plants.bo105_wake.HarmonicInflow`).  The wake is frozen:
+built from a trimmed orbit (circulation :math:`L'/(\rho U)` and tip path of blade 0; descent
+from the operating point's momentum :math:`\lambda_0` and Drees :math:`k_x`), then the
+rotor is trimmed again with it, and so on until the 4/rev hub loads change by less than 1 %
+between two passes.  :math:`\lambda_h` is a function of each blade's own azimuth, so the
+four-fold symmetry, the quarter-revolution shooting of the trim and the linearization of
+:mod:`plants.bo105_linearization` carry over unchanged: perturbations of states and
+voltages do not move the wake, which acts on them as periodic forcing.
+
+Measured at :math:`\mu` = 0.23, zero voltage, 140 samples/rev, default
+:class:`plants.bo105_wake.PrescribedWake` (3 revolutions of wake, 5° age step, Vatistas n = 2):
+
+=================  ======  ==============  ==============  ================================
+aerodynamics       F_Z, N  M_X, N m        M_Y, N m        trim controls (deg), trim time
+=================  ======  ==============  ==============  ================================
+design             15.7    106             106             (5.53, 0.74, -2.34), 0.7 s
+validation         6.6     78              77              (5.51, 0.78, -2.11), 5 s
+wake               208     808             789             (5.52, 0.78, -2.17), 18 s
+wake / design      13.3    7.6             7.4
+=================  ======  ==============  ==============  ================================
+
+(4/rev amplitudes of the trimmed orbit, :func:`harmonics` of :attr:`TrimResult.hub`.)  The
+wake trim took 5 passes (4/rev :math:`M_X` = 649, 770, 798, 806, 808 N m);
+:math:`\Gamma_\text{tip}` = 6.5 .. 14.8 m²/s, positive over the whole revolution.  One wake
+evaluation takes 0.5 s (1.0 s with the 2.57° age step), a 100-revolution simulation 21 s
+(its last 10 revolutions reproduce the trim's 4/rev loads to three digits).  Changes of the
+4/rev (F_Z, M_X, M_Y) relative to the default: initial core diameter 0.25 c (+4, +0.3, -2 %),
+1 c (-9, -4, -1 %); Scully's kernel n = 1 (-6, -6, -5 %); wake length 2 revolutions
+(-0.5, -0.3, -0.2 %), 5 (+0.1, 0, 0 %); age step 2.57° = 1/140 rev (-2, -0.4, -0.1 %), 10°
+(+11, -1, -2 %); adding the 1/rev of :math:`\lambda_w` as well (+16, +4, +4 %).  The increase
+comes from tip vortices passing close to the blades (blade--vortex interaction); the closest
+encounter is at :math:`\psi` = 180°, 0.63 R, where blade 0 passes 0.07 m (0.23 c; vertical miss
+distance 0.06 m, inside the 7.6 cm core radius) from the vortex the preceding blade released a
+quarter revolution earlier at the front of the disk, where Drees' inflow
+:math:`\lambda_0(1 + k_x x/R)` is small (about 0 at the leading edge), so that vortex has
+descended only to about the height of the coned blade (a parallel interaction).  At 0.90 R
+the 0..8/rev amplitudes of :math:`\lambda_w` are 0.0033, 0.0201, 0.0067, 0.0071, 0.0018,
+0.0045, 0.0009, 0.0036, 0.0018 (:math:`\lambda_0` = 0.0099).  The increase does not hinge on
+that one encounter: with the prescribed descent changed in the wake source, uniform
+:math:`\lambda_0` over the disk (:math:`k_x = 0`) gives (-7, -11, -8 %), :math:`1.5\lambda_0`
+(-8, -9, -9 %), :math:`0.5\lambda_0` (+8, +11, +10 %).
+
+Known limits: the wake geometry is prescribed, not free (no roll-up, no self-induced
+distortion), tip vortices only (no root vortex, no inboard trailed or shed vorticity), no
+dual-peak circulation model; single torsion and lag modes; uniform blade; no dynamic stall.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -186,6 +244,7 @@ from plants.bo105_aero import (
     section_loads,
 )
 from plants.bo105_structure import bending_modes, torsion_mode
+from plants.bo105_wake import HarmonicInflow, PrescribedWake, WakeSource, tip_circulation, wake_inflow
 from plants.naca23012 import LIFT_SLOPE, naca23012_table
 
 __all__ = [
@@ -194,6 +253,7 @@ __all__ = [
     "OUTPUTS",
     "PUBLISHED",
     "TrimResult",
+    "WakeTrim",
     "SimulationResult",
     "ModalFrequencies",
     "rotating_frequencies",
@@ -220,7 +280,9 @@ PUBLISHED = {
     "pitch_moment": -85.0,
     "steps_per_rev": 140,
 }
-_AERO = ("design", "validation", "vacuum")
+_AERO = ("design", "validation", "wake", "vacuum")
+#: The levels with the Pitt--Peters and Jones states (the wake level adds a frozen periodic inflow).
+_UNSTEADY = ("validation", "wake")
 _N_STATES = 8
 _N_PROP = 12  # Gauss points of the propeller-moment integral
 
@@ -436,6 +498,9 @@ class OperatingPoint:
         Drees gradients :math:`(k_x, k_y)`.
     tip_loss : ndarray, shape (n_strips,)
         Prandtl factor F at the strips.
+    wake : plants.bo105_wake.HarmonicInflow or None
+        The frozen higher-harmonic inflow of the prescribed wake (``aero="wake"``), a function
+        of the blade's own azimuth at the strips; None for the other levels.
     """
 
     mu: float
@@ -444,6 +509,7 @@ class OperatingPoint:
     induced: float
     drees: tuple[float, float]
     tip_loss: np.ndarray
+    wake: HarmonicInflow | None = None
 
 
 def _operating_point(rotor: Bo105Rotor, mu: float, thrust: float) -> OperatingPoint:
@@ -459,8 +525,10 @@ class _Dynamics:
     r"""Right-hand side :math:`\dot x = f(t, x, V, \theta)` of ``blades`` blades (module docstring).
 
     State layout (last axis): blade b's ``[q, q']`` at ``8b:8b+8``; with
-    ``aero="validation"`` then the Pitt--Peters states ``[lambda_0, lambda_c, lambda_s]``
-    and the Jones states, shape (blades, n_strips, 2).  Leading axes are batch axes; ``t``
+    ``aero="validation"`` or ``"wake"`` then the Pitt--Peters states
+    ``[lambda_0, lambda_c, lambda_s]`` and the Jones states, shape (blades, n_strips, 2);
+    ``aero="wake"`` adds the operating point's frozen wake inflow ``op.wake`` (a function of
+    each blade's azimuth) to the strip inflow.  Leading axes are batch axes; ``t``
     broadcasts against them, ``volt`` against (..., blades), ``controls`` is (..., 3).
     """
 
@@ -468,11 +536,11 @@ class _Dynamics:
         if aero not in _AERO:
             raise InvalidArgumentError("aero", f"must be one of {_AERO}, got {aero!r}")
         rotor = model.rotor
-        if aero == "validation" and blades != rotor.n_blades:
-            raise InvalidArgumentError("aero", "the validation model couples all blades through the inflow")
+        if aero in _UNSTEADY and blades != rotor.n_blades:
+            raise InvalidArgumentError("aero", f"the {aero} model couples all blades through the inflow")
         self.m, self.op, self.aero, self.B = model, op, aero, blades
         S = self.S = model.r.size
-        self.n = _N_STATES * blades + ((3 + 2 * S * blades) if aero == "validation" else 0)
+        self.n = _N_STATES * blades + ((3 + 2 * S * blades) if aero in _UNSTEADY else 0)
         self.offsets = 2.0 * np.pi * np.arange(blades) / rotor.n_blades
         R, Om = rotor.radius, rotor.omega
         self.Om, self.OmR = Om, Om * R
@@ -508,8 +576,11 @@ class _Dynamics:
             density=rotor.air_density,
             sound=rotor.speed_of_sound,
             tip_loss=op.tip_loss,
-            noncirculatory=aero == "validation",
+            noncirculatory=aero in _UNSTEADY,
         )
+        self.wake = op.wake if aero == "wake" else None
+        if aero == "wake" and self.wake is None:
+            raise InvalidArgumentError("op", "aero='wake' needs an operating point with a wake inflow (a wake trim)")
 
     def __call__(self, t, x: np.ndarray, volt, controls) -> tuple[np.ndarray, np.ndarray]:
         """Return (dx/dt, outputs); outputs have shape (..., blades, 7) (``OUTPUTS``)."""
@@ -518,10 +589,7 @@ class _Dynamics:
         s = x[..., : _N_STATES * B].reshape(lead + (B, _N_STATES))
         q, qd = s[..., :4], s[..., 4:]
         qF, qdF = q[..., :2], qd[..., :2]
-        psi = Om * np.asarray(t, dtype=float)[..., None] + self.offsets
-        cp, sp = np.cos(psi), np.sin(psi)
-        th1c, th1s = controls[..., 1:2], controls[..., 2:3]
-        cyclic = th1c * cp + th1s * sp
+        psi, cyclic, thc_dot = self._pitch(t, controls)
         thc = controls[..., 0:1] + cyclic
 
         Q = -(m.modal_stiffness * q + m.modal_damping * qd)
@@ -535,7 +603,7 @@ class _Dynamics:
         y = np.empty(lead + (B, len(OUTPUTS)))
         if self.aero != "vacuum":
             kin = (s @ self.kin).reshape(lead + (B, 5, self.S))
-            fz, f_lead, moment = self._strips(x, dx, lead, kin, cp, sp, thc, Om * (th1s * cp - th1c * sp))
+            fz, f_lead, moment, _ = self._strips(x, dx, lead, kin, psi, thc, thc_dot)
             aero = fz @ self.W_fz
             Q[..., :2] += aero[..., :2]
             Q[..., 2] += f_lead @ self.W_lead
@@ -553,6 +621,28 @@ class _Dynamics:
         y[..., 6] -= qddF @ m.moment_mass + m.moment_cf0 + qF @ m.moment_cf
         return dx, y
 
+    def _pitch(self, t, controls):
+        """Blade azimuths (..., B), cyclic pitch and pitch rate of the controls at time t."""
+        psi = self.Om * np.asarray(t, dtype=float)[..., None] + self.offsets
+        cp, sp = np.cos(psi), np.sin(psi)
+        th1c, th1s = controls[..., 1:2], controls[..., 2:3]
+        return psi, th1c * cp + th1s * sp, self.Om * (th1s * cp - th1c * sp)
+
+    def bound_circulation(self, t, x: np.ndarray, controls) -> np.ndarray:
+        r"""Kutta--Joukowski bound circulation :math:`\Gamma = L'/(\rho U)` at the strips, (..., B, S), m²/s.
+
+        :math:`L' = F_z'\cos\varphi - F_\text{lead}'\sin\varphi` is the section lift (normal to
+        the section velocity) of the same strip loads as the right-hand side.
+        """
+        lead = x.shape[:-1]
+        s = x[..., : _N_STATES * self.B].reshape(lead + (self.B, _N_STATES))
+        psi, cyclic, thc_dot = self._pitch(t, controls)
+        kin = (s @ self.kin).reshape(lead + (self.B, 5, self.S))
+        scratch = np.empty(lead + (self.n,))
+        thc = controls[..., 0:1] + cyclic
+        fz, f_lead, _, (u, cos_phi, sin_phi) = self._strips(x, scratch, lead, kin, psi, thc, thc_dot)
+        return (fz * cos_phi - f_lead * sin_phi) / (self.m.rotor.air_density * u)
+
     def design_inflow(self, cp, sp) -> np.ndarray:
         r"""Drees inflow ratio :math:`\mu\tan\alpha_s + \lambda_i(r, \psi)` at the strips, (..., B, S)."""
         return self.climb + self.op.induced + self.lam_cos * cp[..., None] + self.lam_sin * sp[..., None]
@@ -568,17 +658,21 @@ class _Dynamics:
         theta_dot = thc_dot[..., None] + kin[..., 4, :]
         return section_angles(ut, up, theta, theta_dot, self.m.rotor.chord)
 
-    def _strips(self, x, dx, lead, kin, cp, sp, thc, thc_dot):
-        """Strip loads (..., blades, strips); for validation also writes the aerodynamic state rates into dx."""
+    def _strips(self, x, dx, lead, kin, psi, thc, thc_dot):
+        """Strip loads (..., blades, strips) and (U, cos phi, sin phi); with the Pitt--Peters and
+        Jones states also writes their rates into dx."""
         B, S = self.B, self.S
-        if self.aero != "validation":
-            angles = self.kinematics(kin, cp, sp, thc, thc_dot, self.design_inflow(cp, sp))
-            return section_loads(self.table, *angles, **self.section)
+        cp, sp = np.cos(psi), np.sin(psi)
+        if self.aero not in _UNSTEADY:
+            u, cos_phi, sin_phi, alpha, rate = self.kinematics(kin, cp, sp, thc, thc_dot, self.design_inflow(cp, sp))
+            return (*section_loads(self.table, u, cos_phi, sin_phi, alpha, rate, **self.section), (u, cos_phi, sin_phi))
         nb = _N_STATES * B
         lam = x[..., nb : nb + 3]
         l0 = lam[..., 0]
         harmonic = lam[..., 1][..., None, None] * cp[..., None] + lam[..., 2][..., None, None] * sp[..., None]
         inflow = self.climb + l0[..., None, None] + self.rbar * harmonic
+        if self.wake is not None:
+            inflow = inflow + self.wake(psi)
         u, cos_phi, sin_phi, alpha, rate = self.kinematics(kin, cp, sp, thc, thc_dot, inflow)
         jones = x[..., nb + 3 :].reshape(lead + (B, S, 2))
         jones_rate, alpha = indicial_rates(jones, u, alpha, self.m.rotor.chord)
@@ -588,7 +682,7 @@ class _Dynamics:
         gain_inv = pitt_peters_gain_inverse(self.op.mu, self.climb + l0, l0)
         dx[..., nb : nb + 3] = self.Om * (loads - (gain_inv @ lam[..., None])[..., 0]) / PITT_PETERS_MASS
         dx[..., nb + 3 :] = jones_rate.reshape(lead + (-1,))
-        return fz, f_lead, moment
+        return fz, f_lead, moment, (u, cos_phi, sin_phi)
 
 
 def _sample(dyn: _Dynamics, t, x, volt, controls, dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -658,12 +752,40 @@ def _state_scales(dyn: _Dynamics) -> np.ndarray:
     blade = np.array([0.1, 0.01, 0.01, 0.01])  # flap 1, flap 2, lag (m), torsion (rad)
     blade = np.r_[blade, dyn.Om * blade]
     parts = [np.tile(blade, dyn.B)]
-    if dyn.aero == "validation":
+    if dyn.aero in _UNSTEADY:
         parts += [np.full(3, 0.01), np.ones(2 * dyn.S * dyn.B)]
     return np.concatenate(parts)
 
 
 _LOAD_SCALE = np.array([1.0e4, 1.0e3, 1.0e3])  # N, N m, N m
+
+
+@dataclass(frozen=True, eq=False)
+class WakeTrim:
+    r"""The fixed-point passes trim -> circulation -> wake -> trim of an ``aero="wake"`` trim.
+
+    Attributes
+    ----------
+    parameters : plants.bo105_wake.PrescribedWake
+    inflow : ndarray, shape (steps_per_rev, n_strips)
+        The full wake inflow :math:`\lambda_w(\psi_k, r_s)` of blade 0 of the last pass (its
+        harmonics >= ``parameters.lowest_harmonic`` are ``operating_point.wake``).
+    tip_circulation : ndarray, shape (steps_per_rev,)
+        :math:`\Gamma_\text{tip}(\psi_k)` of the last pass, m²/s.
+    source : plants.bo105_wake.WakeSource
+        The trimmed rotor the last wake was built from.
+    passes : int
+        Wake evaluations (each followed by a trim).
+    hub_4p : ndarray, shape (passes + 1, 3)
+        4/rev amplitudes of (F_Z, M_X, M_Y): the validation trim, then after every pass.
+    """
+
+    parameters: PrescribedWake
+    inflow: np.ndarray
+    tip_circulation: np.ndarray
+    source: WakeSource
+    passes: int
+    hub_4p: np.ndarray
 _CONTROL_STEP = 1e-7  # rad
 _TOL = 1e-9
 
@@ -676,7 +798,7 @@ class TrimResult:
     ----------
     rotor : Bo105Rotor
     aero : str
-        ``"design"`` or ``"validation"``.
+        ``"design"``, ``"validation"`` or ``"wake"``.
     operating_point : OperatingPoint
     targets : ndarray, shape (3,)
         Required mean (F_Z, M_X, M_Y), N and N m.
@@ -698,6 +820,8 @@ class TrimResult:
         Its outputs (``OUTPUTS``).
     hub : ndarray, shape (steps_per_rev, 3)
         Hub loads (F_Z, M_X, M_Y) of the four-blade rotor over one revolution.
+    wake : WakeTrim or None
+        With ``aero="wake"``: the wake passes (the frozen inflow is ``operating_point.wake``).
     """
 
     rotor: Bo105Rotor
@@ -714,6 +838,7 @@ class TrimResult:
     blade_states: np.ndarray
     blade_outputs: np.ndarray
     hub: np.ndarray
+    wake: WakeTrim | None = None
 
     @property
     def mu(self) -> float:
@@ -832,13 +957,14 @@ def _validation_orbit(
     substeps: int,
     guess: np.ndarray,
     targets: np.ndarray,
+    aero: str = "validation",
 ) -> tuple[np.ndarray, float, int, np.ndarray, np.ndarray, np.ndarray]:
-    """Shoot the symmetric validation orbit over a quarter revolution (module docstring).
+    """Shoot the symmetric orbit of ``aero`` ("validation" or "wake") over a quarter revolution (module docstring).
 
     Returns (controls, residual, iterations, state at psi = 0, states over one revolution
     (steps, n), outputs (steps, blades, 7)).
     """
-    dyn = _Dynamics(_model(rotor), op, "validation", rotor.n_blades)
+    dyn = _Dynamics(_model(rotor), op, aero, rotor.n_blades)
     dt = 2.0 * np.pi / (rotor.omega * steps)
     quarter = steps // rotor.n_blades
     scales = _state_scales(dyn)
@@ -853,10 +979,68 @@ def _validation_orbit(
 
     z0 = np.r_[guess, controls]
     fd = np.r_[1e-7 * scales, np.full(3, _CONTROL_STEP)]
-    z, err, it = _newton(residual, z0, fd, _TOL, 25, "validation trim")
+    z, err, it = _newton(residual, z0, fd, _TOL, 25, f"{aero} trim")
     ctrl = z[n:]
     _, y, xs = _march(dyn, z[None, :n], np.zeros((steps, 1, 1)), ctrl[None], dt, substeps, keep_states=True)
     return ctrl, err, it, z[:n], xs[:, 0], y[:, 0]
+
+
+def _wake_source(
+    rotor: Bo105Rotor, op: OperatingPoint, aero: str, wake: PrescribedWake, controls: np.ndarray, orbit: np.ndarray
+) -> WakeSource:
+    """The trimmed rotor (orbit (N, n) of the ``aero`` model) as a wake source: circulation, tip path, strip heights."""
+    m = _model(rotor)
+    N = orbit.shape[0]
+    dyn = _Dynamics(m, op, aero, rotor.n_blades)
+    t = 2.0 * np.pi * np.arange(N) / (rotor.omega * N)
+    gamma = dyn.bound_circulation(t, orbit, controls)[:, 0]
+    qF = orbit[:, :2]
+    beta_p = np.deg2rad(rotor.precone_deg)
+    return WakeSource(
+        radius=rotor.radius,
+        chord=rotor.chord,
+        omega=rotor.omega,
+        n_blades=rotor.n_blades,
+        mu=op.mu,
+        climb=dyn.climb,
+        induced=op.induced,
+        drees_kx=op.drees[0],
+        strip_radii=m.r,
+        strip_heights=beta_p * m.x + qF @ m.flap.T,
+        tip_height=beta_p * m.length + qF @ m.sensors[:, 4],
+        tip_circulation=tip_circulation(gamma, m.r, rotor.radius, fraction=wake.tip_fraction,
+                                        outer_start=wake.outer_start),
+    )
+
+
+def _wake_passes(rotor, op, wake, controls, steps, substeps, state, orbit, outputs, targets):
+    """Fixed point trim -> circulation -> wake -> trim from a validation trim (module docstring, "Prescribed wake").
+
+    Returns (op with the frozen wake, controls, residual, Newton iterations, state at psi = 0,
+    orbit, outputs, WakeTrim).
+    """
+    psi = 2.0 * np.pi * np.arange(steps) / steps
+
+    def four_per_rev(y):
+        return harmonics(hub_loads(y[..., 0], y[..., 6], psi, root_offset=rotor.root_offset), steps, [4])[0]
+
+    history = [four_per_rev(outputs)]
+    op_w, aero, iterations = op, "validation", 0
+    for passes in range(1, wake.max_passes + 1):
+        source = _wake_source(rotor, op_w, aero, wake, controls, orbit)
+        table = wake_inflow(wake, source)
+        op_w = replace(op, wake=HarmonicInflow.from_table(table, wake.lowest_harmonic))
+        controls, err, it, state, orbit, outputs = _validation_orbit(
+            rotor, op_w, controls, steps, substeps, state, targets, "wake")
+        aero, iterations = "wake", iterations + it
+        history.append(four_per_rev(outputs))
+        change = np.max(np.abs(history[-1] - history[-2]) / np.abs(history[-2]))
+        if passes >= 2 and change < wake.tolerance:
+            info = WakeTrim(wake, table, source.tip_circulation, source, passes, np.array(history))
+            return op_w, controls, err, iterations, state, orbit, outputs, info
+    raise ConvergenceError(
+        f"wake trim: the 4/rev hub loads still change by {change:.3g} (> {wake.tolerance:g}) after "
+        f"{wake.max_passes} passes")
 
 
 def trim(
@@ -867,6 +1051,7 @@ def trim(
     aero: str = "design",
     steps_per_rev: int = 140,
     substeps: int = 1,
+    wake: PrescribedWake | None = None,
 ) -> TrimResult:
     r"""Trim the rotor: controls and periodic steady state giving the target mean hub loads.
 
@@ -882,12 +1067,16 @@ def trim(
         Advance ratio (Brillante et al. 2016: 0.23).
     targets : (float, float, float)
         Mean :math:`(F_Z, M_X, M_Y)`, N, N m, N m (Brillante et al. 2016, Sec. 3.1).
-    aero : {"design", "validation"}
-        Aerodynamic model.  The validation trim starts from the design trim.
+    aero : {"design", "validation", "wake"}
+        Aerodynamic model.  The validation trim starts from the design trim; the wake trim from
+        the validation trim, then alternates wake and trim until the 4/rev hub loads settle
+        (module docstring, "Prescribed wake").
     steps_per_rev : int
         Samples per revolution (a multiple of the number of blades; Brillante et al. 2016: 140).
     substeps : int
         RK4 steps per sample.
+    wake : plants.bo105_wake.PrescribedWake, optional
+        Wake parameters (only with ``aero="wake"``; default ``PrescribedWake()``).
 
     Returns
     -------
@@ -896,12 +1085,14 @@ def trim(
     Raises
     ------
     ConvergenceError
-        Newton's method failed.
+        Newton's method failed, or the wake passes did not settle.
     """
     rotor = Bo105Rotor() if rotor is None else rotor
     steps, substeps = _check_steps(rotor, steps_per_rev, substeps)
-    if aero not in ("design", "validation"):
-        raise InvalidArgumentError("aero", f"must be 'design' or 'validation', got {aero!r}")
+    if aero not in ("design", "validation", "wake"):
+        raise InvalidArgumentError("aero", f"must be 'design', 'validation' or 'wake', got {aero!r}")
+    if wake is not None and (aero != "wake" or not isinstance(wake, PrescribedWake)):
+        raise InvalidArgumentError("wake", "must be a PrescribedWake, and is only used with aero='wake'")
     if not 0.0 < mu < 0.5:
         raise InvalidArgumentError("mu", f"must lie in (0, 0.5), got {mu!r}")
     targets = np.asarray(targets, dtype=float)
@@ -911,10 +1102,16 @@ def trim(
     guess = _initial_controls(rotor, op)
     ctrl, err, it, xs, y = _design_orbit(rotor, op, guess, steps, substeps, np.zeros(_N_STATES), targets)
     x0 = _rotor_from_blade(xs, rotor)[0]
-    if aero == "validation":
+    wake_info = None
+    if aero in _UNSTEADY:
         start = _validation_start(rotor, op, ctrl, x0)
         ctrl, err, it_v, x_full, xs_full, y_full = _validation_orbit(rotor, op, ctrl, steps, substeps, start, targets)
         it += it_v
+        if aero == "wake":
+            op, ctrl, err, it_w, x_full, xs_full, y_full, wake_info = _wake_passes(
+                rotor, op, PrescribedWake() if wake is None else wake, ctrl, steps, substeps, x_full, xs_full, y_full,
+                targets)
+            it += it_w
         x0_state, xs, y_rotor = x_full, xs_full[:, :_N_STATES], y_full
     else:
         x0_state, y_rotor = x0.reshape(-1), _rotor_from_blade(y, rotor)
@@ -935,6 +1132,7 @@ def trim(
         blade_states=xs,
         blade_outputs=y_rotor[:, 0],
         hub=hub,
+        wake=wake_info,
     )
 
 
@@ -976,8 +1174,9 @@ def simulate(trim_result: TrimResult, voltages, *, aero: str | None = None) -> S
         Trim (controls, initial state, sampling).
     voltages : array_like, shape (n, blades)
         Voltage of blade b over sample k, V.
-    aero : {"design", "validation", "vacuum"}, optional
-        Default: the aerodynamic model of the trim.
+    aero : {"design", "validation", "wake", "vacuum"}, optional
+        Default: the aerodynamic model of the trim.  ``"wake"`` needs a wake trim (its frozen
+        wake inflow); a wake trim simulated with ``"validation"`` drops the wake inflow.
 
     Returns
     -------
@@ -989,12 +1188,14 @@ def simulate(trim_result: TrimResult, voltages, *, aero: str | None = None) -> S
     V = np.asarray(voltages, dtype=float)
     if V.ndim != 2 or V.shape[1] != rotor.n_blades or not np.all(np.isfinite(V)):
         raise InvalidArgumentError("voltages", f"must be a finite array of shape (n, {rotor.n_blades}), got {V.shape}")
+    if aero == "wake" and tr.aero != "wake":
+        raise InvalidArgumentError("aero", f"'wake' needs a wake trim (its frozen wake inflow), got a {tr.aero} trim")
     dyn = _Dynamics(_model(rotor), tr.operating_point, aero, rotor.n_blades)
     nb = _N_STATES * rotor.n_blades
     x0 = tr.initial_state
-    if aero == "validation" and tr.aero != "validation":
+    if aero in _UNSTEADY and tr.aero not in _UNSTEADY:
         x0 = _validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(rotor.n_blades, _N_STATES))
-    elif aero != "validation":
+    elif aero not in _UNSTEADY:
         x0 = x0[:nb]
     dt = 2.0 * np.pi / (rotor.omega * tr.steps_per_rev)
     xf, y = _march(dyn, x0, V, tr.controls, dt, tr.substeps)

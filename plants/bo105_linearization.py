@@ -33,7 +33,10 @@ a difference whose stencil straddles a table line mixes two slopes -- the step-s
 State: the rotor state of ``plants.bo105._Dynamics`` with four blades -- blade b's
 :math:`[q, \dot q]` (8 states, :math:`q = [q_{F1}, q_{F2}, q_L, q_T]`) at ``8b:8b+8``, then with
 ``aero="validation"`` the three Pitt--Peters states and the two Jones states of each strip of
-each blade (32 + 3 + 160 = 195 states; design 32).  Inputs: the four blade voltages (V).
+each blade (32 + 3 + 160 = 195 states; design 32).  ``aero="wake"`` has the validation states;
+its prescribed-wake inflow is frozen with the trim (a function of azimuth only), so the
+perturbations see it as part of the periodic forcing and the linearization is computed as for
+the validation model (measured: step check 6.5e-9, open-loop spectral radius 0.934, 15 s).  Inputs: the four blade voltages (V).
 Outputs: every blade's seven ``plants.bo105.OUTPUTS`` (row ``7b + i``; the six sensors
 :math:`[F_z, a_1..a_5]` are i = 0..5, :math:`M_\beta` is i = 6), then the hub loads
 :math:`(F_Z, M_X, M_Y)` (rows 28..30), which are linear in the root loads
@@ -101,11 +104,11 @@ def state_groups(aero: str, blades: int = 4, strips: int = 20) -> dict:
     """Indices of the physical state groups of the rotor state (module docstring).
 
     ``flap`` (both flap modes), ``lag``, ``torsion`` (each with its rate, all blades);
-    with ``aero="validation"`` also ``inflow`` (Pitt--Peters) and ``indicial`` (Jones).
+    with ``aero="validation"`` or ``"wake"`` also ``inflow`` (Pitt--Peters) and ``indicial`` (Jones).
     """
     per_blade = {"flap": (0, 1, 4, 5), "lag": (2, 6), "torsion": (3, 7)}
     groups = {k: np.array([_N * b + i for b in range(blades) for i in v]) for k, v in per_blade.items()}
-    if aero == "validation":
+    if aero in ("validation", "wake"):
         nb = _N * blades
         groups["inflow"] = np.arange(nb, nb + 3)
         groups["indicial"] = np.arange(nb + 3, nb + 3 + 2 * strips * blades)
@@ -136,8 +139,8 @@ class RotorOrbit:
 
 def _dynamics(trim_result):
     tr = trim_result
-    if tr.aero not in ("design", "validation"):
-        raise InvalidArgumentError("trim_result", f"must be a design or validation trim, got aero={tr.aero!r}")
+    if tr.aero not in ("design", "validation", "wake"):
+        raise InvalidArgumentError("trim_result", f"must be a design, validation or wake trim, got aero={tr.aero!r}")
     rotor = tr.rotor
     dyn = _bo105._Dynamics(_bo105._model(rotor), tr.operating_point, tr.aero, rotor.n_blades)
     dt = 2.0 * np.pi / (rotor.omega * tr.steps_per_rev)
@@ -282,7 +285,7 @@ def linearize_rotor(
     Parameters
     ----------
     trim_result : plants.bo105.TrimResult
-        A design or validation trim (``plants.bo105.trim``); its aerodynamics, sampling
+        A design, validation or wake trim (``plants.bo105.trim``); its aerodynamics, sampling
         (``steps_per_rev``, ``substeps``) and controls are used.
     step : float
         Relative central-difference step :math:`h_i/s_i` (s: state scales, 1000 V).
