@@ -99,7 +99,7 @@ def imposed(group, method):
 def test_block_normal_matrix_equals_the_dense_product(rng, monkeypatch, method, threads):
     """Independent evaluation: CVXOPT's sgemv and scale applied to unit vectors; every formation
     method, formed by one thread or shared between two."""
-    monkeypatch.setattr(structured, "idle_cores", lambda margin=0.5: threads)
+    monkeypatch.setattr(structured, "idle_cores", lambda: threads)
     for name, sdp in small_problems(rng).items():
         plan = structured.plan_sdp(sdp)
         plan = dataclasses.replace(plan, cone_groups=tuple(imposed(g, method) for g in plan.cone_groups))
