@@ -377,7 +377,8 @@ def _cone_groups(psd, node_of: dict, start_of: dict) -> tuple[_ConeGroup, ...]:
         pairs, by_terms = _pair_plans(nodes, starts, entries, [ts[0].vec_shape for ts in per])
         coefs = [ts[0].coef for ts in per]
         weights = {
-            (i, j): [[2.0 * coefs[i] * coefs[j] * np.outer(w1, w2) for w2, _, _ in entries[j]] for w1, _, _ in entries[i]]
+            (i, j): [[2.0 * coefs[i] * coefs[j] * np.outer(w1, w2) for w2, _, _ in entries[j]]
+                     for w1, _, _ in entries[i]]
             for i, j in pairs
         }
         dense = len(cones) * _dense_cost(d, v)
@@ -667,9 +668,10 @@ def idle_cores() -> int:
 def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
     """The upper blocks of the normal matrix from every PSD cone (orthant rows aside).
 
-    The work -- the cones of the dense method, and the term pairs of each other cone group -- is split into as many
-    shares of about equal modelled cost as :func:`idle_cores` allows, each formed by a thread
-    into blocks of its own (the NumPy products release the interpreter lock), then summed.
+    The work -- the cones of the dense method, and the term pairs of each other cone group --
+    is split into as many shares of about equal modelled cost as :func:`idle_cores` allows,
+    each formed by a thread into blocks of its own (the NumPy products release the
+    interpreter lock), then summed.
     """
     o = plan.ordering
     pos, widths = o.position, o.widths

@@ -15,13 +15,16 @@ from pathlib import Path
 __all__ = ["run", "print_result"]
 
 
-def run(*, quick: bool = False, out="bo105", progress=None) -> dict:
+def run(*, quick: bool = False, out="bo105", progress=None, validation_aero: str = "validation") -> dict:
     """Run the workflow (``quick``: short records, indicative numbers), writing its report
     section, figures and ``results.json`` to ``out``; progress lines go to ``progress``
-    (default stderr)."""
+    (default stderr).  ``validation_aero`` ("validation" or "wake", ``--validation-aero``) is
+    the aerodynamics of the validation model; another value raises
+    :class:`periodic.errors.InvalidArgumentError` naming ``validation_aero``."""
     from studio.workflows.bo105.workflow import run as run_workflow
 
-    return run_workflow(quick=bool(quick), out=Path(out), log=sys.stderr if progress is None else progress)
+    return run_workflow(quick=bool(quick), out=Path(out), log=sys.stderr if progress is None else progress,
+                        validation_aero=validation_aero)
 
 
 def _number(x, fmt: str) -> str:
@@ -37,7 +40,9 @@ def print_result(r: dict) -> None:
         base = section.get("baseline") or {}
         if not base:
             continue
-        print(f"{model} model, baseline 4/rev hub loads: " + ", ".join(f"{k} {_number(v, '.4g')}" for k, v in base.items()))
+        aero = section.get("aerodynamics")
+        name = model if aero in (None, model) else f"{model} ({aero})"
+        print(f"{name} model, baseline 4/rev hub loads: " + ", ".join(f"{k} {_number(v, '.4g')}" for k, v in base.items()))
         for name, c in (section.get("controllers") or {}).items():
             red = c.get("reduction_percent") or {}
             print(

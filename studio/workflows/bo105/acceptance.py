@@ -11,7 +11,9 @@ linearization (:mod:`studio.workflows.bo105.verification`):
 * every controller's closed loop has spectral radius below ``max_spectral_radius`` on the
   exact linearization of each model, and its nonlinear run of at least 100 revolutions decays;
 * the linear 4/rev prediction of the exact loop and the nonlinear amplitudes agree within
-  ``max_linear_difference`` %.
+  ``max_linear_difference`` %;
+* the validation model's baseline 4/rev hub loads are at least ``min_baseline_ratio`` times the
+  design model's (the free wake of Brillante et al. 2016, Sec. 4.2: about tenfold).
 
 :func:`acceptance` returns one :class:`AcceptanceItem` per target, met or not, with the figure
 it was judged on; nothing here changes a result.
@@ -39,6 +41,7 @@ class Targets:
     min_validation_mx: float = 50.0
     max_spectral_radius: float = 0.95
     max_linear_difference: float = 5.0
+    min_baseline_ratio: float = 3.0
     controllers: tuple = ("H2", "POF")
 
 
@@ -107,7 +110,8 @@ def _stability(res: WorkflowResult, t: Targets) -> list:
             met = False
         items.append(AcceptanceItem(
             f"{aero} model: every controller's nonlinear run of >= {MIN_REVOLUTIONS} revolutions decays", met,
-            ", ".join(f"{n} {dv.verdict} ({dv.growth_per_rev:.4f}/rev over {dv.revolutions} rev)" for n, dv in divs)
+            ", ".join(f"{n} {dv.verdict} (stopped at controller step {dv.stopped_at})" if dv.stopped_at is not None
+                      else f"{n} {dv.verdict} ({dv.growth_per_rev:.4f}/rev over {dv.revolutions} rev)" for n, dv in divs)
             or "not run"))
     return items
 
@@ -128,6 +132,16 @@ def _agreement(res: WorkflowResult, t: Targets) -> AcceptanceItem:
                           f"{t.max_linear_difference:.0f} %", met if figs else None, ", ".join(figs) or "not run")
 
 
+def _baseline_ratio(res: WorkflowResult, t: Targets) -> AcceptanceItem:
+    ratio = res.baselines["validation"].hub_harmonics[0] / res.baselines["design"].hub_harmonics[0]
+    return AcceptanceItem(
+        f"validation model ({res.baselines['validation'].trim.aero}): baseline 4/rev hub loads >= "
+        f"{t.min_baseline_ratio:g} times the design model's (the paper's free wake: about 10)",
+        bool(np.all(ratio >= t.min_baseline_ratio)),
+        " / ".join(f"{r:.3g}" for r in ratio) + f" times ({'/'.join(LOADS)})")
+
+
 def acceptance(res: WorkflowResult, targets: Targets = TARGETS) -> list:
     """One :class:`AcceptanceItem` per target of the module docstring, in that order."""
-    return _reductions(res, targets) + _stability(res, targets) + [_agreement(res, targets)]
+    return (_reductions(res, targets) + _stability(res, targets) + [_agreement(res, targets)]
+            + [_baseline_ratio(res, targets)])

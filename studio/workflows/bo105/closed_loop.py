@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from periodic.errors import InvalidArgumentError
+
 from plants import bo105 as _bo105
 
 from studio.workflows.bo105.models import CONTROL_STEPS, DECIMATION, MEASUREMENTS, SIM_STEPS, sensor_filter
@@ -165,13 +167,19 @@ def simulate_closed_loops(
         ``step(j, y) -> (blades,)`` volts), or None for the open loop.
     revolutions : int
     aero : str, optional
-        Aerodynamic model of the run (default: that of the trim).
+        Aerodynamic model of the run (default: that of the trim); ``"wake"`` needs a wake trim
+        (its frozen wake inflow).
     max_voltage : float
 
     Returns
     -------
     list of ClosedLoopResult
         One per controller, in order.
+
+    Raises
+    ------
+    periodic.errors.InvalidArgumentError
+        If ``aero`` is ``"wake"`` and the trim is not a wake trim.
     """
     tr = trim_result
     rotor = tr.rotor
@@ -184,11 +192,14 @@ def simulate_closed_loops(
         return []
     nb = rotor.n_blades
     p = len(MEASUREMENTS)
+    if aero == "wake" and tr.aero != "wake":
+        raise InvalidArgumentError("aero", f"'wake' needs a wake trim (its frozen wake inflow), got a {tr.aero} trim")
     dyn = _bo105._Dynamics(_bo105._model(rotor), tr.operating_point, aero, nb)
     x0 = np.array(tr.initial_state, dtype=float)
-    if aero == "validation" and tr.aero != "validation":
+    # the Pitt--Peters and Jones states exist in the unsteady models ("validation", "wake") only
+    if aero in _bo105._UNSTEADY and tr.aero not in _bo105._UNSTEADY:
         x0 = _bo105._validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(nb, -1))
-    elif aero != "validation":
+    elif aero not in _bo105._UNSTEADY:
         x0 = x0[: 8 * nb]
     x = np.tile(x0, (m, 1))
     dt = 2.0 * np.pi / (rotor.omega * SIM_STEPS)

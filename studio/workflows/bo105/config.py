@@ -9,11 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from periodic.errors import InvalidArgumentError
 from periodic.validation import boolean
 
 from studio.workflows.bo105 import models as bm
 
-__all__ = ["WorkflowConfig"]
+__all__ = ["VALIDATION_AERO", "WorkflowConfig"]
+
+#: The aerodynamic models of :mod:`plants.bo105` the workflow can validate on.
+VALIDATION_AERO = ("validation", "wake")
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,17 @@ class WorkflowConfig:
         Seconds after which no further LMI step is started.
     quick : bool
         True for :meth:`quick_mode` (the report says so).
+    validation_aero : {"validation", "wake"}
+        Aerodynamics of the validation model (the ``aero`` of :func:`plants.bo105.trim`):
+        ``"validation"`` (Pitt--Peters dynamic inflow + Jones indicial lift) or ``"wake"`` (the
+        same plus the frozen higher-harmonic inflow of a prescribed tip-vortex wake).  Every
+        step keyed ``"validation"`` (trim, identification, exact linearization, nonlinear runs,
+        report and ``results.json``) uses it.
+
+    Raises
+    ------
+    periodic.errors.InvalidArgumentError
+        If ``validation_aero`` is not one of :data:`VALIDATION_AERO`.
     """
 
     identification_revolutions: int = 16
@@ -101,9 +116,15 @@ class WorkflowConfig:
     lmi_max_iter: int = 5
     lmi_time_budget: float = 90.0
     quick: bool = False
+    validation_aero: str = "validation"
+
+    def __post_init__(self):
+        if not isinstance(self.validation_aero, str) or self.validation_aero not in VALIDATION_AERO:
+            raise InvalidArgumentError(
+                "validation_aero", f"must be one of {', '.join(VALIDATION_AERO)}, got {self.validation_aero!r}")
 
     @classmethod
-    def quick_mode(cls) -> "WorkflowConfig":
+    def quick_mode(cls, validation_aero: str = "validation") -> "WorkflowConfig":
         """Short records for tests and the notebook: the same steps, but one R per design, 8 POF
         iterations and 12-revolution nonlinear runs (reported "not tested for 100 revolutions",
         never "decaying"); the exact linearizations without the step check."""
@@ -120,15 +141,20 @@ class WorkflowConfig:
             pof_max_iter=8,
             lmi_max_iter=1,
             quick=True,
+            validation_aero=validation_aero,
         )
 
     @classmethod
-    def for_mode(cls, quick: bool) -> "WorkflowConfig":
-        """:meth:`quick_mode` when ``quick`` is true, else the full (demo) configuration.
+    def for_mode(cls, quick: bool, validation_aero: str = "validation") -> "WorkflowConfig":
+        """:meth:`quick_mode` when ``quick`` is true, else the full (demo) configuration, each
+        with the validation aerodynamics ``validation_aero``.
 
         Raises
         ------
         periodic.errors.InvalidArgumentError
-            If ``quick`` is not a boolean.
+            If ``quick`` is not a boolean, or ``validation_aero`` is not one of
+            :data:`VALIDATION_AERO`.
         """
-        return cls.quick_mode() if boolean("quick", quick) else cls()
+        if boolean("quick", quick):
+            return cls.quick_mode(validation_aero)
+        return cls(validation_aero=validation_aero)

@@ -78,8 +78,25 @@ _INTRO = (
     "(T_Z = 20 010 N, M_X = 746 N m, M_Y = -85 N m), identification of the blade response, generalized plant "
     "(eq. 3.8), periodic H2 compensator (two periodic Riccati equations), constant 1x6 periodic output "
     "feedback, closed loop on all four blades of the nonlinear rotor with the design (BEM + Drees) and the "
-    "validation (Pitt-Peters dynamic inflow + indicial lift) aerodynamics."
+    "validation ({validation_aero}) aerodynamics."
 )
+#: What each validation aerodynamics of :mod:`plants.bo105` is (``WorkflowConfig.validation_aero``).
+_VALIDATION_AERO = {
+    "validation": "Pitt-Peters dynamic inflow + indicial lift",
+    "wake": "Pitt-Peters dynamic inflow + indicial lift + the higher-harmonic inflow of a prescribed tip-vortex wake",
+}
+_WAKE = (
+    "the prescribed tip-vortex wake of `plants.bo105_wake` (Brillante et al. 2016, Sec. 2.2): one tip vortex per "
+    "blade with 80 % of the peak outer bound circulation, a 50 %-chord core growing by Squire's law and a far wake "
+    "after 30 deg of age, on a geometry prescribed by Beddoes' descent rule (Beddoes 1985); its Biot-Savart inflow "
+    "above 1/rev is added to Pitt-Peters', frozen on the trimmed orbit (trim and wake iterated), so it acts on the "
+    "controlled blades as periodic forcing"
+)
+_VALIDATION_MODEL = {
+    "validation": ("- Validation aerodynamics: `validation` (Pitt-Peters dynamic inflow + indicial lift, no wake). "
+                   "The alternative, `WorkflowConfig(validation_aero=\"wake\")`, adds " + _WAKE + "."),
+    "wake": "- Validation aerodynamics: `wake`, Pitt-Peters dynamic inflow + indicial lift + " + _WAKE + ".",
+}
 _MODELLING = (
     "- Rates: simulation 140 samples/rev, controller 28 samples/rev (N = 28); the controller samples the "
     "sensors at the first of every 5 simulation samples and its voltage is held over the 5 (sample-and-hold).",
@@ -188,11 +205,12 @@ _FIGURES = (
 _BASELINE_DISCUSSION = (
     "Baseline: our 4/rev hub loads are {d_fz:.1f} N, {d_mx:.0f} N m, {d_my:.0f} N m on the design model "
     "and {v_fz:.1f} N, {v_mx:.0f} N m, {v_my:.0f} N m on the validation model: the validation "
-    "aerodynamics (dynamic inflow and indicial lift, no wake) *lowers* the 4/rev loads, whereas the papers' free "
-    "wake raised them tenfold (Brillante et al. 2016, Sec. 4.2). The plant is not MBDyn's, so the numbers differ. The blade "
+    "aerodynamics ({validation_aero}) {change} the 4/rev loads ({ratios} times the design model's, F_Z / M_X / "
+    "M_Y), {paper} the papers' free wake raised them tenfold (Brillante et al. 2016, Sec. 4.2). The plant is not "
+    "MBDyn's, so the numbers differ. The blade "
     "authority (identified model) is {auth3:.2f} N of root shear per volt at 3/rev and {auth4:.2f} N/V at 4/rev, "
-    "against {shear3:.0f} N (3/rev) and {shear4:.1f} N (4/rev) of baseline root shear: voltages of tens of volts "
-    "suffice, far below the papers' 80 V / 800 V."
+    "against {shear3:.0f} N (3/rev) and {shear4:.1f} N (4/rev) of design-model baseline root shear: voltages of "
+    "tens of volts suffice there, far below the papers' 80 V."
 )
 _CLAIMS = {
     "design_ok": ("on the design model both periodic controllers reduce all three 4/rev hub loads by more than 30 % "
@@ -215,10 +233,11 @@ _DISTURBANCE_TABLE = (
 )
 _DISTURBANCE_ROW = "| {name} | {aero} model | {open3:.1f}, {open4:.2f} | {closed3:.1f}, {closed4:.2f} |"
 _DISTURBANCE_EXPLANATION = (
-    "The validation baseline's 3/rev root shear is {ratio3:.2f} times smaller than the design baseline's and "
-    "shifted by {shift3:+.0f} deg, its 4/rev {ratio4:.1f} times smaller and shifted by {shift4:+.0f} deg: the same "
+    "The validation baseline's 3/rev root shear is {ratio3} than the design baseline's and "
+    "shifted by {shift3:+.0f} deg, its 4/rev {ratio4} and shifted by {shift4:+.0f} deg: the same "
     "controller meets a different disturbance on the very same linear design model (table). The blade's own "
-    "response to voltage changes little between the two aerodynamic models (identified: {auth3:.2f} vs "
+    "response to voltage changes by at most {auth_change:.0f} % between the two aerodynamic models "
+    "(identified: {auth3:.2f} vs "
     "{auth3_v:.2f} N/V at 3/rev, {auth4:.2f} vs {auth4_v:.2f} N/V at 4/rev"
     "{coupling}"
     "). {w_dist}"
@@ -232,9 +251,14 @@ _W_DIST_NOTE = {
                         "the POF gain is {pof_gain} V per (N, m/s^2)."),
 }
 _COUPLING = (
-    "; exciting all four blades in phase at 4/rev changes blade 0's response by {percent:.1f} %, "
-    "so the shared inflow adds little multi-blade coupling"
+    "; exciting all four blades in phase at 4/rev changes blade 0's response by {percent:.1f} %: the multi-blade "
+    "coupling of the shared inflow"
 )
+
+
+def _times(ratio: float, digits: str) -> str:
+    """``ratio`` = design / validation as "2.4 times smaller" or "2.4 times larger"."""
+    return f"{ratio:{digits}} times smaller" if ratio >= 1 else f"{1 / ratio:{digits}} times larger"
 
 # ---------------------------------------------------------------------------------------
 # Sections
@@ -243,7 +267,19 @@ _COUPLING = (
 
 def header_section(res: WorkflowResult) -> list[str]:
     """Title, quick-mode note and what the workflow does."""
-    return [_TITLE, "", (_QUICK if res.config.quick else ""), "", _INTRO, ""]
+    intro = _INTRO.format(validation_aero=_VALIDATION_AERO[_validation_aero(res)])
+    return [_TITLE, "", (_QUICK if res.config.quick else ""), "", intro, ""]
+
+
+def _validation_aero(res: WorkflowResult) -> str:
+    """The aerodynamics of the validation model (that of its trim)."""
+    return res.baselines["validation"].trim.aero
+
+
+def _model_label(res: WorkflowResult, aero: str) -> str:
+    """``aero`` (the model's role) with its aerodynamics when that has another name: "validation (wake)"."""
+    name = res.baselines[aero].trim.aero
+    return aero if name == aero else f"{aero} ({name})"
 
 
 def _w_dist_text(res: WorkflowResult) -> str:
@@ -301,7 +337,8 @@ def modelling_section(res: WorkflowResult) -> list[str]:
         divergence_note=(f" -- shorter than {MIN_REVOLUTIONS} revolutions, so no run is called decaying: "
                          f"**{NOT_TESTED}**" if short else ""),
     )
-    return ["### Modelling choices", ""] + [t.format(**fields) for t in _MODELLING] + [""]
+    return (["### Modelling choices", "", _VALIDATION_MODEL[_validation_aero(res)]]
+            + [t.format(**fields) for t in _MODELLING] + [""])
 
 
 def identification_section(res: WorkflowResult, files: Mapping[str, str]) -> list[str]:
@@ -399,16 +436,18 @@ def _paper_column(aero: str, name: str) -> str:
     return ""
 
 
-def _closed_loop_row(aero: str, d: Design, baseline: np.ndarray) -> str:
+def _closed_loop_row(aero: str, d: Design, baseline: np.ndarray, label: str | None = None) -> str:
+    """Row of ``d`` on model ``aero``; ``label`` names the model in the table (default ``aero``)."""
     run, paper = d.runs[aero], _paper_column(aero, d.name)
+    label = aero if label is None else label
     if run.stopped:
-        return _STOPPED_ROW.format(aero=aero, name=d.name, step=run.diverged_at, verdict=run.verdict, paper=paper)
+        return _STOPPED_ROW.format(aero=label, name=d.name, step=run.diverged_at, verdict=run.verdict, paper=paper)
     h = run.harmonics[0]
     if not run.stable:
-        return _UNSTABLE_ROW.format(aero=aero, name=d.name, F_Z=h[0], M_X=h[1], M_Y=h[2], volts=run.peak_voltage,
+        return _UNSTABLE_ROW.format(aero=label, name=d.name, F_Z=h[0], M_X=h[1], M_Y=h[2], volts=run.peak_voltage,
                                     verdict=_short_verdict(run), paper=paper)
     red = run.reduction_percent
-    return _REDUCTION_ROW.format(aero=aero, name=d.name, F_Z=h[0], M_X=h[1], M_Y=h[2], rF_Z=red[0], rM_X=red[1],
+    return _REDUCTION_ROW.format(aero=label, name=d.name, F_Z=h[0], M_X=h[1], M_Y=h[2], rF_Z=red[0], rM_X=red[1],
                                  rM_Y=red[2], volts=run.peak_voltage, verdict=_short_verdict(run), paper=paper)
 
 
@@ -417,7 +456,9 @@ def _short_verdict(run) -> str:
     parts = []
     if run.exact is not None:
         parts.append(f"rho {run.exact.spectral_radius:.4f}")
-    if run.divergence is not None:
+    if run.stopped:
+        parts.append(f"nonlinear run stopped at controller step {run.diverged_at}")
+    elif run.divergence is not None:
         parts.append(f"growth {run.divergence.growth_per_rev:.4f}/rev")
     return f"{run.verdict} ({', '.join(parts)})" if parts else run.verdict
 
@@ -435,9 +476,10 @@ def closed_loop_section(res: WorkflowResult, files: Mapping[str, str]) -> list[s
               for t in _CLOSED_LOOP_TABLE]
     for aero in MODELS:
         b = res.baselines[aero].hub_harmonics
-        lines.append(_BASELINE_ROW.format(aero=aero, F_Z=b[0, 0], M_X=b[0, 1], M_Y=b[0, 2],
+        label = _model_label(res, aero)
+        lines.append(_BASELINE_ROW.format(aero=label, F_Z=b[0, 0], M_X=b[0, 1], M_Y=b[0, 2],
                                           rho=_open_loop_rho(res, aero)))
-        lines += [_closed_loop_row(aero, d, b[0]) for d in res.designs if aero in d.runs]
+        lines += [_closed_loop_row(aero, d, b[0], label) for d in res.designs if aero in d.runs]
     return lines + ["", *(t.format(**files) for t in _FIGURES), ""]
 
 
@@ -462,6 +504,29 @@ def _mode_text(chk) -> str:
     return f"{name} {100 * frac:.0f} %, {mode.frequency:.2f}/rev"
 
 
+def _nonlinear_disagreements(res: WorkflowResult, rows) -> list[str]:
+    """A sentence for every loop that is stable on the exact linearization but whose nonlinear run is not."""
+    out = []
+    for aero, d in rows:
+        run = d.runs[aero]
+        if run.exact is None or run.exact.verdict != "stable" or run.divergence is None:
+            continue
+        if run.stopped:
+            how = (f"was stopped at controller step {run.diverged_at} (voltage above {res.config.max_voltage:g} V or "
+                   f"state not finite)")
+        elif run.divergence.verdict == "unstable":
+            how = f"grows by {run.divergence.growth_per_rev:.4f} per revolution"
+        else:
+            continue
+        peak = run.exact.linear_peak_voltage
+        out.append(f"{d.name} on the {_model_label(res, aero)} model: stable on the exact linearization (rho "
+                   f"{run.exact.spectral_radius:.4f}"
+                   + ("" if peak is None else f", linear peak voltage {peak:.0f} V")
+                   + f"), but its nonlinear run {how}: the loop leaves the range where the linearization about the "
+                   f"trim holds, so it is reported unstable.")
+    return ["", " ".join(out)] if out else []
+
+
 def stability_section(res: WorkflowResult) -> list[str]:
     """Closed-loop multipliers of every controller on both exact linearizations, and the divergence tests."""
     rows = [(aero, d) for aero in MODELS for d in res.designs if aero in d.runs]
@@ -479,18 +544,20 @@ def stability_section(res: WorkflowResult) -> list[str]:
         growth = "not run" if div is None else (
             f"{div.growth_per_rev:.4f} ({div.revolutions}; {div.verdict})" if div.stopped_at is None
             else f"stopped at step {div.stopped_at} ({div.verdict})")
-        lines.append(_STABILITY_ROW.format(aero=aero, name=d.name, rho=chk.spectral_radius, check=check,
+        lines.append(_STABILITY_ROW.format(aero=_model_label(res, aero), name=d.name, rho=chk.spectral_radius, check=check,
                                            margin=chk.margin, multipliers=_multiplier_text(chk.multipliers),
                                            mode=_mode_text(chk), growth=growth, verdict=f"**{run.verdict}**"))
+    lines += _nonlinear_disagreements(res, rows)
     lines += ["", _LINEAR_INTRO, "", *_LINEAR_TABLE]
     for aero, d in rows:
         run = d.runs[aero]
         agree = run.linear_agreement
         if agree is None:
-            lines.append(_LINEAR_NA_ROW.format(aero=aero, name=d.name, verdict=run.verdict))
+            lines.append(_LINEAR_NA_ROW.format(aero=_model_label(res, aero), name=d.name, verdict=run.verdict))
             continue
         lin, nl = run.exact.linear_harmonics[0], run.harmonics[0]
-        lines.append(_LINEAR_ROW.format(aero=aero, name=d.name, l0=lin[0], l1=lin[1], l2=lin[2], n0=nl[0], n1=nl[1],
+        lines.append(_LINEAR_ROW.format(aero=_model_label(res, aero), name=d.name, l0=lin[0], l1=lin[1], l2=lin[2],
+                                        n0=nl[0], n1=nl[1],
                                         n2=nl[2], d0=100 * agree[0], d1=100 * agree[1], d2=100 * agree[2],
                                         v=run.exact.linear_peak_voltage))
     return lines + [""]
@@ -511,8 +578,12 @@ def _baseline_paragraph(res: WorkflowResult) -> str:
     b_d, b_v = res.baselines["design"].hub_harmonics, res.baselines["validation"].hub_harmonics
     auth = res.checks.authority.get("design", np.full(2, np.nan))
     shear = np.abs(res.baselines["design"].root_shear)
+    ratio = b_v[0] / b_d[0]
+    change = ("*raises*" if np.all(ratio > 1) else "*lowers*" if np.all(ratio < 1) else "raises some and lowers some of")
     return _BASELINE_DISCUSSION.format(
         d_fz=b_d[0, 0], d_mx=b_d[0, 1], d_my=b_d[0, 2], v_fz=b_v[0, 0], v_mx=b_v[0, 1], v_my=b_v[0, 2],
+        validation_aero=_VALIDATION_AERO[_validation_aero(res)], change=change,
+        ratios=" / ".join(f"{r:.2g}" for r in ratio), paper="as" if np.all(ratio > 1) else "whereas",
         auth3=auth[0], auth4=auth[1], shear3=shear[0], shear4=shear[1],
     )
 
@@ -587,7 +658,9 @@ def _disturbance_lines(res: WorkflowResult) -> list[str]:
     pof = next((d for d in res.designs if d.name == "POF"), None)
     gain = "n/a" if pof is None else "[" + ", ".join(f"{g:.3g}" for g in np.asarray(pof.controller.F)[0, 0]) + "]"
     note = _W_DIST_NOTE[res.config.weights.disturbance].format(pof_gain=gain)
-    text = _DISTURBANCE_EXPLANATION.format(ratio3=ratio[0], shift3=shift[0], ratio4=ratio[1], shift4=shift[1],
+    auth_change = 100 * float(np.max(np.abs(np.asarray(auth_v) / np.asarray(auth) - 1)))
+    text = _DISTURBANCE_EXPLANATION.format(ratio3=_times(ratio[0], ".2f"), shift3=shift[0],
+                                           ratio4=_times(ratio[1], ".1f"), shift4=shift[1], auth_change=auth_change,
                                            auth3=auth[0], auth3_v=auth_v[0], auth4=auth[1], auth4_v=auth_v[1],
                                            coupling=coupling, w_dist=note)
     return lines + ["", text]

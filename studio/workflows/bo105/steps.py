@@ -3,8 +3,9 @@ r"""Bo105 workflow, steps 1-3: baseline trim, blade identification, generalized 
 Brillante et al. 2016, Sec. 3.1 and eq. 3.8 (and Brillante et al. 2015):
 
 1. **Baseline** (:func:`baseline_step`): the rotor of :mod:`plants.bo105` trimmed at
-   :math:`\mu = 0.23` with the design and the validation aerodynamics; the 4, 8, 12/rev hub-load
-   harmonics of the trimmed orbit.
+   :math:`\mu = 0.23` with the design and the validation aerodynamics (``"validation"`` or
+   ``"wake"``, :attr:`WorkflowConfig.validation_aero`); the 4, 8, 12/rev hub-load harmonics of
+   the trimmed orbit.
 2. **Identification** (:func:`identification_step`): one simulation excites all four blades
    independently; blades 0-2 identify, blade 3 is held out; the sensor band-pass is applied to
    the identified model exactly (:mod:`studio.workflows.bo105.models` says why).
@@ -18,9 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from periodic.errors import InvalidArgumentError
+
 from plants import bo105
 
 from studio.workflows.bo105 import models as bm
+from studio.workflows.bo105.config import VALIDATION_AERO
 from studio.workflows.bo105.results import HUB_ORDERS, Baseline, IdentificationStep
 
 __all__ = ["progress", "baseline_step", "identification_step", "plant_step"]
@@ -32,27 +36,39 @@ def progress(log, msg: str) -> None:
         print(f"[bo105] {msg}", file=log, flush=True)
 
 
-def baseline_step(log=None) -> dict[str, Baseline]:
+def baseline_step(log=None, validation_aero: str = "validation") -> dict[str, Baseline]:
     """Trim the rotor with the design and the validation aerodynamics (step 1).
 
     Parameters
     ----------
     log : text stream, optional
         Progress lines go there.
+    validation_aero : {"validation", "wake"}
+        The ``aero`` of :func:`plants.bo105.trim` for the validation model
+        (:attr:`WorkflowConfig.validation_aero`; a wake trim iterates trim and wake).
 
     Returns
     -------
     dict of str to Baseline
-        ``"design"`` and ``"validation"``: trim, 4/8/12-rev hub-load harmonics (3, 3), and
-        the 3/rev, 4/rev root-shear coefficients.
+        ``"design"`` and ``"validation"`` (the role of the model; ``Baseline.trim.aero`` is the
+        aerodynamics): trim, 4/8/12-rev hub-load harmonics (3, 3), and the 3/rev, 4/rev
+        root-shear coefficients.
+
+    Raises
+    ------
+    periodic.errors.InvalidArgumentError
+        If ``validation_aero`` is not one of :data:`~studio.workflows.bo105.config.VALIDATION_AERO`.
     """
+    if validation_aero not in VALIDATION_AERO:
+        raise InvalidArgumentError(
+            "validation_aero", f"must be one of {', '.join(VALIDATION_AERO)}, got {validation_aero!r}")
     out = {}
-    for aero in ("design", "validation"):
+    for role, aero in (("design", "design"), ("validation", validation_aero)):
         t = bo105.trim(aero=aero)
-        out[aero] = Baseline(t, bo105.harmonics(t.hub, bm.SIM_STEPS, list(HUB_ORDERS)),
+        out[role] = Baseline(t, bo105.harmonics(t.hub, bm.SIM_STEPS, list(HUB_ORDERS)),
                              bm.baseline_harmonics(t)[:, 0])
-    for aero, b in out.items():
-        progress(log, f"baseline {aero}: 4/rev F_Z, M_X, M_Y = {np.round(b.hub_harmonics[0], 2)}")
+    for role, b in out.items():
+        progress(log, f"baseline {role} ({b.trim.aero}): 4/rev F_Z, M_X, M_Y = {np.round(b.hub_harmonics[0], 2)}")
     return out
 
 

@@ -4,8 +4,10 @@ r"""Machine-readable results of the Bo105 workflow: the ``bo105`` keys of DESIGN
 JSON-ready dict (only ``dict``, ``list``, ``str``, ``int``, ``float``, ``bool`` and ``None``;
 no NaN or inf -- a non-finite number is written as null)::
 
+    validation_aero                             # "validation" or "wake": the validation model's aerodynamics
     identification = {order, heldout_error, ...}
     design, validation = {                      # one per aerodynamic model of the rotor
+        aerodynamics,                           # the aero of its trim (plants.bo105.trim)
         baseline = {F_Z, M_X, M_Y},             # 4/rev hub-load amplitudes, N and N m
         controllers = {h2 | pof | lmi: {
             amplitude = {F_Z, M_X, M_Y}, reduction_percent = {F_Z, M_X, M_Y},
@@ -139,6 +141,7 @@ def _controller(d: Design, aero: str) -> dict:
 
 def _model(res: WorkflowResult, aero: str) -> dict:
     return {
+        "aerodynamics": res.baselines[aero].trim.aero,
         "baseline": _loads(res.baselines[aero].hub_harmonics[0]),
         "controllers": {d.key or d.name: _controller(d, aero) for d in res.designs if aero in d.runs},
     }
@@ -196,6 +199,7 @@ def results_dict(res: WorkflowResult, files: Mapping[str, str] | None = None) ->
     ident, vident = res.identification.result, res.validation_identification.result
     out = {
         "quick": bool(res.config.quick),
+        "validation_aero": res.baselines["validation"].trim.aero,
         "identification": {
             "order": int(ident.order),
             "heldout_error": _num(ident.validation.error),

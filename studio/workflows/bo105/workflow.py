@@ -10,9 +10,12 @@ in order (:func:`run_workflow`), writes the report section (:func:`bo105_report_
 1. **Baseline** (:func:`~studio.workflows.bo105.steps.baseline_step`).  The rotor of
    :mod:`plants.bo105` trimmed at :math:`\mu = 0.23` to :math:`T_Z` = 20 010 N,
    :math:`M_X` = 746 N m, :math:`M_Y` = -85 N m (Brillante et al. 2016, Sec. 3.1) with the
-   design aerodynamics (BEM + Drees) and with the validation aerodynamics (Pitt--Peters
-   dynamic inflow + indicial lift; the papers used a free wake).  The hub-load harmonics 4,
-   8, 12/rev come from the trimmed periodic orbit.
+   design aerodynamics (BEM + Drees) and with the validation aerodynamics
+   (:attr:`WorkflowConfig.validation_aero`: ``"validation"``, Pitt--Peters dynamic inflow +
+   indicial lift, or ``"wake"``, the same plus the frozen higher-harmonic inflow of the
+   prescribed tip-vortex wake of :mod:`plants.bo105_wake`, Brillante et al. 2016, Sec. 2.2
+   and Beddoes 1985; the papers used a free wake).  Every later step keyed ``"validation"``
+   uses that trim.  The hub-load harmonics 4, 8, 12/rev come from the trimmed periodic orbit.
 2. **Identification** (:func:`~studio.workflows.bo105.steps.identification_step`; Brillante et
    al. 2016, Sec. 3.1).  40 V peak random voltage low-passed at 6/rev, generated at the
    controller rate and held over the 5 simulation samples (so the 28/rev model is the exact
@@ -234,7 +237,7 @@ def run_workflow(config: WorkflowConfig = WorkflowConfig(), log=None) -> Workflo
     """
     timings, cpu = {}, {}
     with _timed(timings, "baseline (trims)", cpu):
-        baselines = baseline_step(log)
+        baselines = baseline_step(log, config.validation_aero)
     trims = {aero: b.trim for aero, b in baselines.items()}
     with _timed(timings, "identification", cpu):
         ident, vident = _identify(baselines, config, log)
@@ -294,7 +297,8 @@ def bo105_report_section(out: Path, log=None, quick: bool = False) -> list[str]:
     return _computed_section(WorkflowConfig.for_mode(quick), out, log)[2]
 
 
-def run(quick: bool = False, out: str | os.PathLike = "bo105", *, log: TextIO | None = None) -> dict:
+def run(quick: bool = False, out: str | os.PathLike = "bo105", *, log: TextIO | None = None,
+        validation_aero: str = "validation") -> dict:
     """Run the Bo105 workflow alone: report section, figures and ``results.json`` in ``out``.
 
     Parameters
@@ -306,6 +310,8 @@ def run(quick: bool = False, out: str | os.PathLike = "bo105", *, log: TextIO | 
         its PNG figures and ``results.json``.
     log : text stream, optional
         Progress lines (``[bo105] ...``); None for silence.
+    validation_aero : {"validation", "wake"}
+        Aerodynamics of the validation model (:attr:`WorkflowConfig.validation_aero`).
 
     Returns
     -------
@@ -320,9 +326,10 @@ def run(quick: bool = False, out: str | os.PathLike = "bo105", *, log: TextIO | 
     Raises
     ------
     periodic.errors.InvalidArgumentError
-        If ``quick`` is not a boolean or ``out`` is not a directory path.
+        If ``quick`` is not a boolean, ``out`` is not a directory path or ``validation_aero``
+        is not one of :data:`~studio.workflows.bo105.config.VALIDATION_AERO`.
     """
-    config = WorkflowConfig.for_mode(quick)
+    config = WorkflowConfig.for_mode(quick, validation_aero)
     out = _output_dir(out)
     res, figures, lines = _computed_section(config, out, log)
     (out / REPORT_FILE).write_text("\n".join(lines))
