@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from periodic import InvalidArgumentError
 from plants import bo105
@@ -137,7 +138,7 @@ def test_prescribed_descent_is_the_integral_of_the_beddoes_inflow_along_the_path
                 loc = np.where(x <= np.sqrt(R * R - y * y), lam0 * (1 + kx * x / R), 2 * lam0)
                 z_tip = np.interp(np.mod(rel[j], 2 * np.pi), 2 * np.pi * np.arange(src.samples) / src.samples,
                                   src.tip_height, period=2 * np.pi)
-                expect = [x[-1], y, z_tip - R * (src.climb * zeta[j] + np.trapezoid(loc, s))]
+                expect = [x[-1], y, z_tip - R * (src.climb * zeta[j] + trapezoid(loc, s))]
                 np.testing.assert_allclose(nodes[k, b, j], expect, rtol=0, atol=2e-5 * R)
     assert np.all(gamma > 0)
 
