@@ -79,22 +79,20 @@ DENSE_TERM_ENTRIES = 1 << 18
 
 
 def _term_coefficients(term: Term):
-    """d vec(term) / d scalars(V): dense array or sparse matrix, shape (r*c, V.size)."""
+    """d vec(term) / d scalars(V): dense array or sparse matrix, shape (r*c, V.size).
+
+    Dense when both factors are given or the result is small (:data:`DENSE_TERM_ENTRIES`).
+    """
     ir, ic = term.inner_shape
     r = ir if term.left is None else term.left.shape[0]
     c = ic if term.right is None else term.right.shape[1]
-    if r * c * term.variable.size <= DENSE_TERM_ENTRIES:
-        left = np.eye(ir) if term.left is None else term.left
-        right = np.eye(ic) if term.right is None else term.right
-        K = np.kron(right.T, left) * term.scale  # d vec(term) / d vec(op(V))
-        Pi = np.zeros((ir * ic, term.variable.size))
-        Pi[np.arange(ir * ic), _scalar_map(term)] = 1.0
-        return K @ Pi
     Pi = sp.csr_matrix(
         (np.ones(ir * ic), (np.arange(ir * ic), _scalar_map(term))), shape=(ir * ic, term.variable.size)
     )
-    if term.left is not None and term.right is not None:
-        K = np.kron(term.right.T, term.left) * term.scale
+    if (term.left is not None and term.right is not None) or r * c * term.variable.size <= DENSE_TERM_ENTRIES:
+        left = np.eye(ir) if term.left is None else term.left
+        right = np.eye(ic) if term.right is None else term.right
+        K = np.kron(right.T, left) * term.scale  # d vec(term) / d vec(op(V))
         return np.asarray((Pi.T @ K.T).T)
     left = sp.identity(ir, format="csr") if term.left is None else sp.csr_matrix(term.left)
     right_t = sp.identity(ic, format="csr") if term.right is None else sp.csr_matrix(term.right.T)
@@ -202,8 +200,6 @@ class _Rows:
         """The stored entries of ``expr`` (S applied to vec(expr)) go to ``global_rows``."""
         for term in expr.terms:
             K = S @ _term_coefficients(term)
-            if isinstance(K, np.matrix):
-                K = np.asarray(K)
             if sp.issparse(K):
                 K = K.tocoo()
                 r, c, v = K.row, K.col, K.data

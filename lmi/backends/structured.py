@@ -687,17 +687,19 @@ def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
         shares[k].append((group, pair))
         loads[k] += cost
 
+    stacked = {}  # per term-method group: its cones' S = r r^T, stacked
+    for group in plan.cone_groups:
+        if not group.dense:
+            R = np.stack([scalings[c] for c in group.cones])
+            stacked[id(group)] = R @ np.swapaxes(R, 1, 2)
+
     def form(share) -> dict:
         blocks: dict = {}
-        stacked = {}
         for group, pair in share:
             if pair is None:
                 _dense_blocks(group, scalings, columns, pos, widths, blocks)
-                continue
-            if id(group) not in stacked:
-                R = np.stack([scalings[c] for c in group.cones])
-                stacked[id(group)] = R @ np.swapaxes(R, 1, 2)
-            _group_blocks(group, stacked[id(group)], pos, widths, blocks, (pair,))
+            else:
+                _group_blocks(group, stacked[id(group)], pos, widths, blocks, (pair,))
         return blocks
 
     if len(shares) == 1:
