@@ -1160,6 +1160,21 @@ class SimulationResult:
     steps_per_rev: int
 
 
+def _start_state(tr: TrimResult, aero: str) -> np.ndarray:
+    """The trimmed state of ``tr`` as the initial state of a run with ``aero``: the blade states
+    carried over, the unsteady states (Pitt--Peters, Jones) started at Drees / quasi-steady values
+    when the trim has none, dropped when the run has none.  ``"wake"`` needs a wake trim."""
+    if aero == "wake" and tr.aero != "wake":
+        raise InvalidArgumentError("aero", f"'wake' needs a wake trim (its frozen wake inflow), got a {tr.aero} trim")
+    rotor = tr.rotor
+    x0 = np.array(tr.initial_state, dtype=float)
+    if aero in _UNSTEADY and tr.aero not in _UNSTEADY:
+        return _validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(rotor.n_blades, _N_STATES))
+    if aero not in _UNSTEADY:
+        return x0[: _N_STATES * rotor.n_blades]
+    return x0
+
+
 def simulate(trim_result: TrimResult, voltages, *, aero: str | None = None) -> SimulationResult:
     r"""Simulate the nonlinear rotor from the trimmed state with per-blade voltage inputs.
 
@@ -1188,15 +1203,8 @@ def simulate(trim_result: TrimResult, voltages, *, aero: str | None = None) -> S
     V = np.asarray(voltages, dtype=float)
     if V.ndim != 2 or V.shape[1] != rotor.n_blades or not np.all(np.isfinite(V)):
         raise InvalidArgumentError("voltages", f"must be a finite array of shape (n, {rotor.n_blades}), got {V.shape}")
-    if aero == "wake" and tr.aero != "wake":
-        raise InvalidArgumentError("aero", f"'wake' needs a wake trim (its frozen wake inflow), got a {tr.aero} trim")
+    x0 = _start_state(tr, aero)
     dyn = _Dynamics(_model(rotor), tr.operating_point, aero, rotor.n_blades)
-    nb = _N_STATES * rotor.n_blades
-    x0 = tr.initial_state
-    if aero in _UNSTEADY and tr.aero not in _UNSTEADY:
-        x0 = _validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(rotor.n_blades, _N_STATES))
-    elif aero not in _UNSTEADY:
-        x0 = x0[:nb]
     dt = 2.0 * np.pi / (rotor.omega * tr.steps_per_rev)
     xf, y = _march(dyn, x0, V, tr.controls, dt, tr.substeps)
     psi = 2.0 * np.pi * np.arange(V.shape[0]) / tr.steps_per_rev

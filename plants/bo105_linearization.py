@@ -108,7 +108,7 @@ def state_groups(aero: str, blades: int = 4, strips: int = 20) -> dict:
     """
     per_blade = {"flap": (0, 1, 4, 5), "lag": (2, 6), "torsion": (3, 7)}
     groups = {k: np.array([_N * b + i for b in range(blades) for i in v]) for k, v in per_blade.items()}
-    if aero in ("validation", "wake"):
+    if aero in _bo105._UNSTEADY:
         nb = _N * blades
         groups["inflow"] = np.arange(nb, nb + 3)
         groups["indicial"] = np.arange(nb + 3, nb + 3 + 2 * strips * blades)

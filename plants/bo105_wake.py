@@ -110,6 +110,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic import InvalidArgumentError
+from periodic.validation import integer, nonnegative_number, positive_number, real_number
 
 __all__ = [
     "LAMB_CONSTANT",
@@ -176,21 +177,15 @@ class PrescribedWake:
     tolerance: float = 0.01
 
     def __post_init__(self):
-        positive = ("revolutions", "age_step_deg", "core_diameter", "tip_fraction", "viscosity", "tolerance")
-        for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not np.isfinite(value) or value <= 0:
-                raise InvalidArgumentError(name, f"must be positive and finite, got {value!r}")
-        if not 0.0 <= self.onset_deg < 360.0 * self.revolutions - self.age_step_deg:
+        for name in ("revolutions", "age_step_deg", "core_diameter", "tip_fraction", "viscosity", "tolerance"):
+            positive_number(name, getattr(self, name))
+        if not 0.0 <= real_number("onset_deg", self.onset_deg) < 360.0 * self.revolutions - self.age_step_deg:
             raise InvalidArgumentError("onset_deg", "must lie in [0, wake length - one age step)")
-        if not 0.0 <= self.outer_start < 1.0:
+        if not 0.0 <= real_number("outer_start", self.outer_start) < 1.0:
             raise InvalidArgumentError("outer_start", f"must lie in [0, 1), got {self.outer_start!r}")
-        if not (np.isfinite(self.squire_a1) and self.squire_a1 >= 0):
-            raise InvalidArgumentError("squire_a1", f"must be finite and >= 0, got {self.squire_a1!r}")
+        nonnegative_number("squire_a1", self.squire_a1)
         for name, least in (("kernel_exponent", 1), ("lowest_harmonic", 0), ("max_passes", 2)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or value < least:
-                raise InvalidArgumentError(name, f"must be an integer >= {least}, got {value!r}")
+            integer(name, getattr(self, name), minimum=least)
 
     @property
     def ages(self) -> np.ndarray:
@@ -237,12 +232,9 @@ class WakeSource:
     tip_circulation: np.ndarray
 
     def __post_init__(self):
-        for name in ("radius", "chord", "omega"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InvalidArgumentError(name, f"must be positive and finite, got {value!r}")
-        if not (np.isfinite(self.mu) and self.mu > 0):
-            raise InvalidArgumentError("mu", f"must be positive (it convects the prescribed wake), got {self.mu!r}")
+        for name in ("radius", "chord", "omega", "mu"):  # mu > 0: it convects the prescribed wake
+            positive_number(name, getattr(self, name))
+        integer("n_blades", self.n_blades, minimum=1)
         N = np.shape(self.tip_height)[0] if np.ndim(self.tip_height) == 1 else -1
         if N < 1 or np.shape(self.tip_circulation) != (N,):
             raise InvalidArgumentError("tip_circulation", "tip_height and tip_circulation must be (N,) arrays")

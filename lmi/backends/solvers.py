@@ -95,6 +95,10 @@ _CVXPY_STATUS = {
     "unbounded_inaccurate": "dual",
 }
 
+#: Fraction of the available memory a solve may use (the memory guard and the choices of
+#: formulation and path that must agree with it).
+MEMORY_FRACTION = 0.8
+
 _CONELP_STATUS = {"optimal": "solved", "primal infeasible": "primal", "dual infeasible": "dual"}
 
 #: A CVXOPT ``unknown`` (stopped early) whose relative gap and residuals are below this
@@ -223,7 +227,7 @@ def _available_memory() -> float:
 def check_memory(sdp: SDP, solver: str) -> None:
     """Raise :class:`~lmi.errors.ProblemTooLargeError` if the solve would not fit in memory."""
     estimate, available = estimated_memory(sdp), _available_memory()
-    if estimate <= 0.8 * available:
+    if estimate <= MEMORY_FRACTION * available:
         return
     sizes = sorted((l.size for l in sdp.lmis), reverse=True)
     raise ProblemTooLargeError(
@@ -347,7 +351,7 @@ def _solve_structured(sdp: SDP, settings: dict, memory_check: bool) -> SDPSoluti
     plan = structured.plan_sdp(sdp)
     if memory_check:
         available = _available_memory()
-        if plan.memory_bytes > 0.8 * available:
+        if plan.memory_bytes > MEMORY_FRACTION * available:
             raise ProblemTooLargeError(
                 f"{sdp.name}: the structured interior-point solve needs about {plan.memory_bytes / 2**30:.1f} GiB, "
                 f"{available / 2**30:.1f} GiB are available (block factor of {plan.ordering.entries} scalars)",

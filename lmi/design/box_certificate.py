@@ -122,6 +122,7 @@ from periodic.equations.discrete_lyapunov import periodic_lyapunov_reverse
 from periodic.errors import InvalidArgumentError, SelfCheckError
 from periodic.linalg.sensitivity import transition_taylor
 from periodic.systems import DiscretePeriodicSystem, MechanicalSystem
+from periodic.validation import integer, real_number
 
 __all__ = ["BoxCertificate", "CertifiedCell", "UnprovedCell", "AffineMechanicalFamily", "certify_box"]
 
@@ -792,14 +793,13 @@ def certify_box(
     K = np.asarray(K, dtype=float)
     if K.ndim != 3 or K.shape[1:] != (family.m, family.n) or not np.all(np.isfinite(K)):
         raise InvalidArgumentError("K", f"must be a finite array of shape (N, {family.m}, {family.n}), got shape {K.shape}")
-    N = K.shape[0] if steps is None else steps
-    if isinstance(N, bool) or int(N) != N or N != K.shape[0]:
+    N = K.shape[0] if steps is None else integer("steps", steps)
+    if N != K.shape[0]:
         raise InvalidArgumentError("steps", f"must equal the gain's period {K.shape[0]}, got {steps!r}")
-    L = -(-32 // int(N)) if substeps is None else substeps
+    L = -(-32 // N) if substeps is None else substeps
     for name, value, lo in (("max_depth", max_depth, 0), ("substeps", L, 1), ("grid_points", grid_points, 8)):
-        if isinstance(value, bool) or int(value) != value or value < lo:
-            raise InvalidArgumentError(name, f"must be an integer >= {lo}, got {value!r}")
-    if h2_slack is not None and not (isinstance(h2_slack, (int, float)) and h2_slack >= 1.0):
+        integer(name, value, minimum=lo)
+    if h2_slack is not None and real_number("h2_slack", h2_slack) < 1.0:
         raise InvalidArgumentError("h2_slack", f"must be a number >= 1, got {h2_slack!r}")
     start = time.perf_counter()
     bx = _Box(family, K, int(N), int(L), box, int(grid_points), rtol)

@@ -50,12 +50,11 @@ from periodic.systems import DiscretePeriodicSystem
 from periodic.transforms.closed_loop import dynamic_output_feedback_loop
 from periodic.validation import nonnegative_number, positive_number
 
-from lmi.backends.solvers import SDPSolution, check_solver, solve_sdp
-from lmi.design.hinf import HinfCertificate, HinfDesignResult
+from lmi.backends.solvers import SDPSolution, check_solver
+from lmi.design.hinf import _DISCRETE_MODEL, HinfCertificate, HinfDesignResult, _solve
 from lmi.design.output_feedback import with_d22, recover_controller
 from lmi.design.result import CERTIFICATE_RTOL
 from lmi.design.scaling import balancing_scaling, scale_states
-from lmi.errors import InfeasibleLMIError
 from lmi.formulations.hinf import check_max_multiplier
 from lmi.formulations.hinf_output_feedback import (
     HinfOutputFeedbackLMI,
@@ -65,9 +64,6 @@ from lmi.formulations.hinf_output_feedback import (
 )
 
 __all__ = ["hinf_output_feedback", "certify_hinf_output_feedback"]
-
-_MODEL = "the discrete plant as given (l2 gain w -> z, = H-infinity norm of the lifted system)"
-
 
 def certify_hinf_output_feedback(
     plant: DiscretePeriodicSystem,
@@ -127,7 +123,7 @@ def certify_hinf_output_feedback(
         )
     hcert = HinfCertificate(
         float(hn.norm), float(hn.lower), float(hn.upper), float(hn.peak_frequency), float(gamma_bound),
-        float(gap), _MODEL,
+        float(gap), _DISCRETE_MODEL,
         f"{hn.method}: proved bracket [lower, upper] of the closed loop (worst-case input, bounded-real certificate)",
     )
     return closed, cert, hcert
@@ -274,20 +270,13 @@ def hinf_output_feedback(
         "backoff": retried,
         "factor_condition_first_solve": cond_first,
         "factor_condition": cond,
-        "hinf_model": _MODEL,
+        "hinf_model": _DISCRETE_MODEL,
         "state_scaling": [float(x) for x in d],
     }
     return HinfDesignResult(
         method, controller, closed, float(h2_norm(p.performance_channel())), None, cert, report, details,
         formulation=lmi.sdp.name, reference=lmi.sdp.reference, hinf=hcert,
     )
-
-
-def _solve(sdp, solver: str, settings, meaning: str) -> SDPSolution:
-    try:
-        return solve_sdp(sdp, solver, settings=settings)
-    except InfeasibleLMIError as exc:
-        raise exc.explained(meaning) from None
 
 
 def _recover(design_plant, scaled_plant, lmi: HinfOutputFeedbackLMI, sol) -> tuple[dict, float]:

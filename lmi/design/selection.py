@@ -78,7 +78,7 @@ import numpy as np
 from periodic.systems import DiscretePeriodicSystem
 
 from lmi.backends import structured
-from lmi.backends.solvers import OBJECTIVE_RTOL, available_memory, check_solver, estimated_memory, estimated_memory_of_blocks
+from lmi.backends.solvers import MEMORY_FRACTION, OBJECTIVE_RTOL, available_memory, check_solver, estimated_memory, estimated_memory_of_blocks
 from lmi.formulations.state_feedback import check_synthesis_plant, segment_boundaries
 from lmi.problem import SDP
 
@@ -99,8 +99,6 @@ __all__ = [
 ENTRY_COST = 1e3
 #: Flops of a block-cyclic (ring) factorization per block of width b, in units of b^3.
 RING_COST = 5.3
-#: Memory fraction a solve may use (the same margin as the memory guard).
-MEMORY_FRACTION = 0.8
 #: Interior-point iterations per solve, per path (robust rotor LMI: Clarabel 13, CVXOPT 15).
 ITERATIONS = {"clarabel": 13.0, "structured": 15.0}
 #: Fixed per-iteration cost of the structured path (Python work per block), flop-equivalents per block.

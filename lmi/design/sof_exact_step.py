@@ -118,7 +118,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward
+from periodic.equations.discrete_lyapunov import periodic_lyapunov_forward, periodic_lyapunov_reverse
 from periodic.errors import ConvergenceError, InvalidArgumentError, NumericalError, SelfCheckError
 from periodic.systems import DiscretePeriodicSystem
 from periodic.validation import boolean, positive_integer, positive_number
@@ -172,10 +172,8 @@ def _stein_forward(A: np.ndarray, G: np.ndarray) -> np.ndarray:
 
 
 def _stein_reverse(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    r""":math:`P_k = A_k^TP_{k+1}A_k + Q_k`: the forward equation of the time-reversed, transposed data."""
-    N = A.shape[0]
-    S = _stein_forward(_tr(A[::-1]).copy(), Q[::-1].copy())
-    return S[(N - np.arange(N)) % N]
+    r""":math:`P_k = A_k^TP_{k+1}A_k + Q_k` (:func:`periodic_lyapunov_reverse`, as :func:`_stein_forward`)."""
+    return periodic_lyapunov_reverse(A, _sym(Q), method="generator", tol=_STEIN_TOL, screen=False)
 
 
 def _contraction_bound(M: np.ndarray) -> tuple[float, np.ndarray] | None:

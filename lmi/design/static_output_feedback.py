@@ -59,7 +59,7 @@ from periodic.systems import DiscretePeriodicSystem
 from periodic.transforms.closed_loop import static_output_feedback_loop
 from periodic.validation import instance, positive_integer, positive_number
 
-from lmi.backends.solvers import available_memory, check_solver, estimated_memory_of_blocks, solve_sdp
+from lmi.backends.solvers import MEMORY_FRACTION, available_memory, check_solver, estimated_memory_of_blocks, solve_sdp
 from lmi.design.loop_truncation import loop_balanced_truncation
 from lmi.design.result import CERTIFICATE_RTOL, LMIDesignResult
 from lmi.design.scaling import balancing_scaling, scale_states
@@ -292,8 +292,8 @@ def multimodel_static_output_feedback(
         (``details["history"][j]["certificates"]``: smallest relative eigenvalue of each LMI
         family per model) and a guaranteed worst case that does not increase.  ``"auto"``:
         ``"sdp"`` with ``step_order``, else ``"exact"`` when the full SDP's estimated memory
-        (:func:`lmi.backends.solvers.estimated_memory_of_blocks`) exceeds the available
-        memory, else ``"sdp"``.
+        (:func:`lmi.backends.solvers.estimated_memory_of_blocks`) exceeds the share of the
+        available memory the memory guard allows (``MEMORY_FRACTION``), else ``"sdp"``.
 
     Returns
     -------
@@ -363,7 +363,8 @@ def choose_step(models, step: str, step_order: int | None) -> str:
     for p in models:
         n, mw, pz = p.n_states, p.n_disturbances, p.n_performance
         sizes += [2 * n + pz, mw + n + pz, n] * p.period
-    return "exact" if estimated_memory_of_blocks(sizes) > available_memory() else "sdp"
+    # the memory guard of the SDP path refuses above this fraction (lmi.backends.solvers)
+    return "exact" if estimated_memory_of_blocks(sizes) > MEMORY_FRACTION * available_memory() else "sdp"
 
 
 @dataclass(frozen=True)
@@ -627,7 +628,7 @@ def certify_models(models, F: np.ndarray, J: list, bounds: list, *, exact: bool,
 def _result(plant, models, loops, run: _Iteration, *, constant, solver, step_order, t0, step="sdp") -> LMIDesignResult:
     """Certify the final gain and assemble the result (the report of the iteration)."""
     F = _from_loop_gain(plant, run.Fb)
-    exact = step == "exact" or step_order is None or all(lp.n_states <= step_order for lp in loops)
+    exact = step_order is None or all(lp.n_states <= step_order for lp in loops)
     rtol = _EXACT_RTOL if step == "exact" else CERTIFICATE_RTOL[solver]
     rows = certify_models(models, F, run.J, run.bounds, exact=exact, rtol=rtol)
     for row, h2 in zip(rows, run.start_h2):

@@ -58,9 +58,11 @@ Mixed H2/H-infinity (the "same Lyapunov matrix" design)
 -------------------------------------------------------
 Minimize the H2 bound of :func:`lmi.formulations.state_feedback.state_feedback_dual_lmi`,
 :math:`\sum_k\operatorname{tr}W_k + \sum_k\|D_{11k}\|_F^2` with
+:math:`\begin{bmatrix}W_k & \tilde C_{1k}Q_k + \tilde D_{12k}Y_k\\ \star & Q_k
+\end{bmatrix} \succeq 0` (the dual LMI's controllability inequality
 :math:`\begin{bmatrix}Q_{k^+} - B_{1k}B_{1k}^T & A_kQ_k + B_{2k}Y_k\\ \star & Q_k\end{bmatrix}
-\succeq 0`, :math:`\begin{bmatrix}W_k & \tilde C_{1k}Q_k + \tilde D_{12k}Y_k\\ \star & Q_k
-\end{bmatrix} \succeq 0`, subject to :math:`\mathcal H_k \succeq 0` at the fixed
+\succeq 0` is implied by :math:`\mathcal H_k \succeq 0` -- a Schur complement of a principal
+submatrix -- and is not posed), subject to :math:`\mathcal H_k \succeq 0` at the fixed
 :math:`g = \gamma_{\max}^2`, with the **same** :math:`Q_k, Y_k` in both (Khargonekar &
 Rotea 1991; Scherer, Gahinet & Chilali 1997).  One Lyapunov matrix for two objectives is
 the usual conservative choice: the result is a certified H2 *upper bound* under a
@@ -120,15 +122,7 @@ _REF_HINF = (
 
 def check_max_multiplier(value) -> float:
     """A bound r > 0 on the closed-loop Floquet multipliers (InvalidArgumentError otherwise)."""
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        r = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError("max_multiplier", f"must be a positive number, got {value!r}") from None
-    if not (math.isfinite(r) and r > 0):
-        raise InvalidArgumentError("max_multiplier", f"must be a positive number, got {value!r}")
-    return r
+    return positive_number("max_multiplier", value)
 
 
 def _compressed_z(C1, D12, D11):

@@ -43,8 +43,8 @@ factor at k+1, right factor at k): with :math:`\mathcal P_k, \mathcal A_k, \math
 
 minimized over g (or feasibility at a fixed :math:`g = \gamma^2`).  Block size
 :math:`4n + m_w + \min(p_z, n + m + m_w)`: :math:`[C_{1k}\ D_{12k}\ D_{11k}]` is replaced by
-its triangular QR factor (:func:`lmi.formulations.state_feedback.compressed_output`; the
-LMI depends on it only through its Gram matrix, as in :mod:`lmi.formulations.hinf`).  No
+its triangular QR factor (the LMI depends on it only through its Gram matrix; the same
+factor as in :mod:`lmi.formulations.hinf`).  No
 rank condition on :math:`D_{12}` or :math:`D_{21}` is needed by the LMI (Gahinet &
 Apkarian 1994); singular problems have an infimum that is approached by ever worse
 conditioned controllers, which the driver's certificate rejects.
@@ -86,8 +86,7 @@ from periodic.errors import InvalidArgumentError
 from periodic.systems import DiscretePeriodicSystem
 from periodic.validation import instance, positive_number
 
-from lmi.formulations.hinf import check_max_multiplier
-from lmi.formulations.state_feedback import compressed_output
+from lmi.formulations.hinf import _compressed_z, check_max_multiplier
 from lmi.problem import LMI, SDP, Linear, Variable, scalar_identity, trace
 
 __all__ = [
@@ -179,8 +178,7 @@ def hinf_output_feedback_lmi(
     p = check_hinf_output_feedback_plant(plant)
     N, n, m, py, mw = p.period, p.n_states, p.ncon, p.nmeas, p.n_disturbances
     A, B1, B2, C2, D21 = p.A, p.B1, p.B2, p.C2, p.D21
-    Cz, DE = compressed_output(p.C1, np.concatenate([p.D12, p.D11], axis=2))
-    Dz, Ez = DE[:, :, :m], DE[:, :, m:]
+    Cz, Dz, Ez = _compressed_z(p.C1, p.D12, p.D11)
     pz = Cz.shape[1]
     I = np.eye(n)
     X = tuple(Variable.sym(f"X[{k}]", n) for k in range(N))

@@ -931,8 +931,6 @@ def discrete_hinf_norm(
             if not improved:
                 break
             level = None
-        else:
-            it = max_iterations
         gl, theta_l = _refine_peak(resp.sigma, gl, theta_l, bracket, logs_A)
         return gl, theta_l, it
 

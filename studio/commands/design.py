@@ -357,7 +357,7 @@ def _box_summary(result: DesignResult, certificate, reason: str | None) -> dict:
     if certificate is not None:
         box = {
             "certified": certificate.certified,
-            "h2_bound": certificate.to_dict()["h2_bound"] if certificate.certified else None,
+            "h2_bound": float(certificate.h2_bound) if certificate.certified else None,  # finite when certified
             "unproved_cells": [c.to_dict() for c in certificate.unproved],
             "corner_guarantee": corner,
             "check": "cell certificate",

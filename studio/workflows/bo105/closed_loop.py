@@ -33,8 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from periodic.errors import InvalidArgumentError
-
 from plants import bo105 as _bo105
 
 from studio.workflows.bo105.models import CONTROL_STEPS, DECIMATION, MEASUREMENTS, SIM_STEPS, sensor_filter
@@ -192,15 +190,8 @@ def simulate_closed_loops(
         return []
     nb = rotor.n_blades
     p = len(MEASUREMENTS)
-    if aero == "wake" and tr.aero != "wake":
-        raise InvalidArgumentError("aero", f"'wake' needs a wake trim (its frozen wake inflow), got a {tr.aero} trim")
+    x0 = _bo105._start_state(tr, aero)
     dyn = _bo105._Dynamics(_bo105._model(rotor), tr.operating_point, aero, nb)
-    x0 = np.array(tr.initial_state, dtype=float)
-    # the Pitt--Peters and Jones states exist in the unsteady models ("validation", "wake") only
-    if aero in _bo105._UNSTEADY and tr.aero not in _bo105._UNSTEADY:
-        x0 = _bo105._validation_start(rotor, tr.operating_point, tr.controls, x0.reshape(nb, -1))
-    elif aero not in _bo105._UNSTEADY:
-        x0 = x0[: 8 * nb]
     x = np.tile(x0, (m, 1))
     dt = 2.0 * np.pi / (rotor.omega * SIM_STEPS)
     taps = sensor_filter().taps

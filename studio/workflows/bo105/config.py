@@ -14,10 +14,17 @@ from periodic.validation import boolean
 
 from studio.workflows.bo105 import models as bm
 
-__all__ = ["VALIDATION_AERO", "WorkflowConfig"]
+__all__ = ["VALIDATION_AERO", "WorkflowConfig", "check_validation_aero"]
 
 #: The aerodynamic models of :mod:`plants.bo105` the workflow can validate on.
 VALIDATION_AERO = ("validation", "wake")
+
+
+def check_validation_aero(value) -> str:
+    """``value`` if it is one of :data:`VALIDATION_AERO` (InvalidArgumentError naming ``validation_aero``)."""
+    if not isinstance(value, str) or value not in VALIDATION_AERO:
+        raise InvalidArgumentError("validation_aero", f"must be one of {', '.join(VALIDATION_AERO)}, got {value!r}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -119,9 +126,7 @@ class WorkflowConfig:
     validation_aero: str = "validation"
 
     def __post_init__(self):
-        if not isinstance(self.validation_aero, str) or self.validation_aero not in VALIDATION_AERO:
-            raise InvalidArgumentError(
-                "validation_aero", f"must be one of {', '.join(VALIDATION_AERO)}, got {self.validation_aero!r}")
+        check_validation_aero(self.validation_aero)
 
     @classmethod
     def quick_mode(cls, validation_aero: str = "validation") -> "WorkflowConfig":

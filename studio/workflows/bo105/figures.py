@@ -76,9 +76,7 @@ def hub_load_figure(res: WorkflowResult, aero: str, path: Path) -> None:
         ax.set_title(f"{load} ({'N' if load == 'F_Z' else 'N m'})")
         ax.grid(True, axis="y", which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
-    name = res.baselines[aero].trim.aero
-    label = aero if name == aero else f"{aero} ({name})"
-    fig.suptitle(f"Hub-load harmonics, {label} model, mu = 0.23 "
+    fig.suptitle(f"Hub-load harmonics, {res.model_label(aero)} model, mu = 0.23 "
                  f"(cf. Brillante et al. 2016, Fig. {'4.1' if aero == 'design' else '4.4'})")
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)

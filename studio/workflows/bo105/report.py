@@ -276,12 +276,6 @@ def _validation_aero(res: WorkflowResult) -> str:
     return res.baselines["validation"].trim.aero
 
 
-def _model_label(res: WorkflowResult, aero: str) -> str:
-    """``aero`` (the model's role) with its aerodynamics when that has another name: "validation (wake)"."""
-    name = res.baselines[aero].trim.aero
-    return aero if name == aero else f"{aero} ({name})"
-
-
 def _w_dist_text(res: WorkflowResult) -> str:
     w = res.config.weights
     nd = res.plant.system.n_states - res.plant.n_model - 4
@@ -476,7 +470,7 @@ def closed_loop_section(res: WorkflowResult, files: Mapping[str, str]) -> list[s
               for t in _CLOSED_LOOP_TABLE]
     for aero in MODELS:
         b = res.baselines[aero].hub_harmonics
-        label = _model_label(res, aero)
+        label = res.model_label(aero)
         lines.append(_BASELINE_ROW.format(aero=label, F_Z=b[0, 0], M_X=b[0, 1], M_Y=b[0, 2],
                                           rho=_open_loop_rho(res, aero)))
         lines += [_closed_loop_row(aero, d, b[0], label) for d in res.designs if aero in d.runs]
@@ -519,7 +513,7 @@ def _nonlinear_disagreements(res: WorkflowResult, rows) -> list[str]:
         else:
             continue
         peak = run.exact.linear_peak_voltage
-        out.append(f"{d.name} on the {_model_label(res, aero)} model: stable on the exact linearization (rho "
+        out.append(f"{d.name} on the {res.model_label(aero)} model: stable on the exact linearization (rho "
                    f"{run.exact.spectral_radius:.4f}"
                    + ("" if peak is None else f", linear peak voltage {peak:.0f} V")
                    + f"), but its nonlinear run {how}: the loop leaves the range where the linearization about the "
@@ -544,7 +538,7 @@ def stability_section(res: WorkflowResult) -> list[str]:
         growth = "not run" if div is None else (
             f"{div.growth_per_rev:.4f} ({div.revolutions}; {div.verdict})" if div.stopped_at is None
             else f"stopped at step {div.stopped_at} ({div.verdict})")
-        lines.append(_STABILITY_ROW.format(aero=_model_label(res, aero), name=d.name, rho=chk.spectral_radius, check=check,
+        lines.append(_STABILITY_ROW.format(aero=res.model_label(aero), name=d.name, rho=chk.spectral_radius, check=check,
                                            margin=chk.margin, multipliers=_multiplier_text(chk.multipliers),
                                            mode=_mode_text(chk), growth=growth, verdict=f"**{run.verdict}**"))
     lines += _nonlinear_disagreements(res, rows)
@@ -553,10 +547,10 @@ def stability_section(res: WorkflowResult) -> list[str]:
         run = d.runs[aero]
         agree = run.linear_agreement
         if agree is None:
-            lines.append(_LINEAR_NA_ROW.format(aero=_model_label(res, aero), name=d.name, verdict=run.verdict))
+            lines.append(_LINEAR_NA_ROW.format(aero=res.model_label(aero), name=d.name, verdict=run.verdict))
             continue
         lin, nl = run.exact.linear_harmonics[0], run.harmonics[0]
-        lines.append(_LINEAR_ROW.format(aero=_model_label(res, aero), name=d.name, l0=lin[0], l1=lin[1], l2=lin[2],
+        lines.append(_LINEAR_ROW.format(aero=res.model_label(aero), name=d.name, l0=lin[0], l1=lin[1], l2=lin[2],
                                         n0=nl[0], n1=nl[1],
                                         n2=nl[2], d0=100 * agree[0], d1=100 * agree[1], d2=100 * agree[2],
                                         v=run.exact.linear_peak_voltage))

@@ -490,3 +490,8 @@ class WorkflowResult:
     def baseline_harmonics(self) -> dict:
         """Aerodynamic model -> baseline hub-load harmonics (3, 3)."""
         return {aero: b.hub_harmonics for aero, b in self.baselines.items()}
+
+    def model_label(self, aero: str) -> str:
+        """``aero`` (the model's role) with its aerodynamics when that has another name: "validation (wake)"."""
+        name = self.baselines[aero].trim.aero
+        return aero if name == aero else f"{aero} ({name})"

@@ -19,12 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from periodic.errors import InvalidArgumentError
-
 from plants import bo105
 
 from studio.workflows.bo105 import models as bm
-from studio.workflows.bo105.config import VALIDATION_AERO
+from studio.workflows.bo105.config import check_validation_aero
 from studio.workflows.bo105.results import HUB_ORDERS, Baseline, IdentificationStep
 
 __all__ = ["progress", "baseline_step", "identification_step", "plant_step"]
@@ -59,9 +57,7 @@ def baseline_step(log=None, validation_aero: str = "validation") -> dict[str, Ba
     periodic.errors.InvalidArgumentError
         If ``validation_aero`` is not one of :data:`~studio.workflows.bo105.config.VALIDATION_AERO`.
     """
-    if validation_aero not in VALIDATION_AERO:
-        raise InvalidArgumentError(
-            "validation_aero", f"must be one of {', '.join(VALIDATION_AERO)}, got {validation_aero!r}")
+    check_validation_aero(validation_aero)
     out = {}
     for role, aero in (("design", "design"), ("validation", validation_aero)):
         t = bo105.trim(aero=aero)
