@@ -86,9 +86,10 @@ def imposed(group, method):
     """The cone group with the per-cone method imposed: "dense", or the term method with every
     term pair in the "gathered" or the "outer" form (where it applies)."""
     if method == "dense":
-        return dataclasses.replace(group, dense=True)
+        return group if group.elimination is not None else dataclasses.replace(group, dense=True)
     shapes = [t.vec_shape for t in group.template]
-    pairs, _ = structured._pair_plans(group.nodes, group.starts, group.entries, shapes, form=method)
+    pairs, _ = structured._pair_plans(group.nodes, group.starts, group.entries, shapes, form=method,
+                                      needed=lambda i, j: (i, j) in group.pairs)
     if method == "outer":
         assert any(shared is not None for shared, _ in pairs.values())
     return dataclasses.replace(group, dense=False, pairs=pairs)
@@ -102,6 +103,8 @@ def test_block_normal_matrix_equals_the_dense_product(rng, monkeypatch, method, 
     monkeypatch.setattr(structured, "idle_cores", lambda: threads)
     for name, sdp in small_problems(rng).items():
         plan = structured.plan_sdp(sdp)
+        if name.startswith("robust"):  # its cost slacks are eliminated in closed form
+            assert len(plan.slacks) == 6, name
         plan = dataclasses.replace(plan, cone_groups=tuple(imposed(g, method) for g in plan.cone_groups))
         data = structured._prepare(compile_sdp(sdp), plan)
         W = random_scaling(rng, data.dims)
@@ -109,6 +112,46 @@ def test_block_normal_matrix_equals_the_dense_product(rng, monkeypatch, method, 
         x = rng.standard_normal(data.n)
         got = structured._NormalSolver(plan, W, data).solve(H @ x)
         assert np.linalg.norm(got - x) <= 1e-7 * np.linalg.norm(x) * max(1.0, np.linalg.cond(H) * 1e-8), name
+
+
+def test_closed_form_slack_elimination_equals_the_dense_schur_complement(rng):
+    """Independent method: the Schur complement of the slack block of the dense cone Hessian
+    [tr(T F_i T F_j)] (NumPy solve), against the reduced form tr(D F~_i D F~_j) of
+    lmi.backends.slack_elimination (block-diagonal D, off-diagonal block F_12 + K F_22)."""
+    from lmi.backends import slack_elimination as se
+
+    p, q = 3, 2
+    d = p + q
+    M = rng.standard_normal((d, d))
+    T = M @ M.T + 0.1 * np.eye(d)
+    row, col, w = se.svec_pattern(d)
+    basis = []
+    for j in range(row.size):  # the svec basis of symmetric d x d matrices
+        F = np.zeros((d, d))
+        F[row[j], col[j]] = F[col[j], row[j]] = w[j]
+        basis.append(F)
+    H = np.array([[np.trace(T @ Fi @ T @ Fj) for Fj in basis] for Fi in basis])
+    slack = np.array([col[j] < p for j in range(row.size)])
+    Hss, Hso, Hoo = H[np.ix_(slack, slack)], H[np.ix_(slack, ~slack)], H[np.ix_(~slack, ~slack)]
+    schur = Hoo - Hso.T @ np.linalg.solve(Hss, Hso)
+    red = se.reduce(T[None], p)
+    K, D = red.K[0], red.D[0]
+    reduced = []
+    for j in np.flatnonzero(~slack):
+        F = basis[j].copy()
+        F[:p, p:] += K @ F[p:, p:]
+        F[p:, :p] = F[:p, p:].T
+        F[:p, :p] = 0.0
+        reduced.append(F)
+    H_red = np.array([[np.trace(D @ Fi @ D @ Fj) for Fj in reduced] for Fi in reduced])
+    np.testing.assert_allclose(H_red, schur, rtol=1e-10, atol=1e-10 * np.abs(schur).max())
+    # the closed-form inverse of the slack block: H_ss^{-1} r
+    r = rng.standard_normal(int(slack.sum()))
+    Y = np.zeros((p, p))
+    pr, pc, pw = se.svec_pattern(p)
+    Y[pr, pc] = Y[pc, pr] = r * pw
+    X = red.T11inv[0] @ Y @ red.T11inv[0]
+    np.testing.assert_allclose(X[pr, pc] / pw, np.linalg.solve(Hss, r), rtol=1e-10)
 
 
 def test_block_cholesky_on_a_ring_equals_a_dense_solve(rng):

@@ -42,6 +42,13 @@ the coefficient of the i-th scalar unknown in LMI c).  Three structures are used
   cone; the block graph of a periodic LMI is a ring of steps with step-local variables
   hanging off it, and :class:`lmi.backends.block_cholesky.BlockCholesky` factors it on a
   least-cost elimination order (step-local variables first, then the ring).
+* **Cone-local slacks in closed form.**  A cost LMI :math:`[W, B; B^T, N] \succeq 0` whose
+  slack W occurs in no other cone (e.g. the H2 cost slacks :math:`W^{(i)}_k` of the robust
+  LMI, 18 x 18 on the rotor blade) is formed with W eliminated: the Schur complement of
+  its block is the same cone without W, with the off-diagonal block B + KN and a
+  block-diagonal scaling (:mod:`lmi.backends.slack_elimination`), and W is recovered after
+  the reduced solve.  On the robust rotor LMI this removes more than half of the unknowns
+  from the factor and a quarter of its flops.
 * **Dense rows as a border.**  Orthant rows that touch more than two variables (e.g.
   :math:`\gamma \ge \sum_k\operatorname{tr}W_k`, which couples a whole period) would
   fill the factor; they enter as a low-rank term :math:`UDU^T`, and the variables that
@@ -82,6 +89,7 @@ import importlib.util
 import math
 import os
 import time
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -91,6 +99,7 @@ import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering
+from lmi.backends import slack_elimination
 from lmi.backends.sparse_clarabel import ConicForm, ConicRun, _scalar_map
 from lmi.problem import SDP, Variable
 
@@ -167,6 +176,7 @@ class _ConeGroup:
     weights: dict  # (i, j) -> per layer pair: 2 c_i c_j outer(w_i, w_j)
     dense: bool  # the dense method is the cheaper one for this layout
     cost: float  # modelled flop-equivalents of one formation of the whole group
+    elimination: tuple | None = None  # (slack size p, positions of the K N terms), see _eliminated_terms
 
 
 @dataclass(frozen=True)
@@ -226,6 +236,9 @@ class StructuredPlan:
         The PSD cones grouped by term layout, with the method chosen for each group.
     local_rows : tuple of int
         Orthant rows (in CVXOPT order) on at most two variables, added to the blocks.
+    slacks : dict
+        PSD cone index -> its slack variable, eliminated in closed form
+        (:mod:`lmi.backends.slack_elimination`; not a node of the factor).
     """
 
     nodes: tuple[tuple[Variable, ...], ...]
@@ -238,6 +251,7 @@ class StructuredPlan:
     memory_bytes: float
     cone_groups: tuple
     local_rows: tuple
+    slacks: dict
 
     @property
     def flops_per_iteration(self) -> float:
@@ -249,6 +263,7 @@ class StructuredPlan:
             "nodes": len(self.nodes),
             "largest_node": max(self.ordering.widths, default=0),
             "border_variables": [v.name for v in self.border],
+            "eliminated_slacks": len(self.slacks),
             "dense_rows": self.dense_rows,
             "formation_flops": self.formation_flops,
             "factor_flops": self.factor_flops,
@@ -264,32 +279,65 @@ def _upper_triangle(d: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
+def _block_terms(expr, rows: slice, cols: slice, diagonal: bool, node_of: dict, start_of: dict) -> list[_Term]:
+    """The terms of ``expr`` placed at ``rows`` x ``cols`` of an LMI: on a diagonal block
+    (``diagonal``) with half coefficients (the term plus its transpose make the block),
+    elsewhere as they are (the transpose goes in the mirrored block)."""
+    out = []
+    for t in expr.terms:
+        r, c = t.inner_shape
+        v = t.variable
+        L = np.eye(r) if t.left is None else np.asarray(t.left, dtype=float)
+        R = np.eye(c) if t.right is None else np.asarray(t.right, dtype=float)
+        pi = None
+        if v.symmetric and diagonal and L.shape == R.T.shape and np.array_equal(L, R.T):
+            # A congruence L V L^T: the (b, a) entry adds the transpose of the (a, b)
+            # entry's term, so one entry per scalar, weight 2 off the diagonal.
+            a, b = _upper_triangle(r)
+            pi = sp.csc_matrix((np.where(a == b, 1.0, 2.0), (a + r * b, np.arange(a.size))), shape=(r * c, v.size))
+        elif v.symmetric or t.transpose:
+            pi = sp.csc_matrix((np.ones(r * c), (np.arange(r * c), _scalar_map(t))), shape=(r * c, v.size))
+        out.append(_Term(node_of[v], start_of[v], rows, cols, L, R, t.scale * (0.5 if diagonal else 1.0), pi, (r, c)))
+    return out
+
+
 def _lmi_terms(lmi, node_of: dict, start_of: dict) -> list[_Term]:
     off = lmi.offsets
     out = []
     for i, row in enumerate(lmi.blocks):
         for j_rel, expr in enumerate(row):
             j = i + j_rel
-            for t in expr.terms:
-                r, c = t.inner_shape
-                v = t.variable
-                L = np.eye(r) if t.left is None else np.asarray(t.left, dtype=float)
-                R = np.eye(c) if t.right is None else np.asarray(t.right, dtype=float)
-                pi = None
-                if v.symmetric and i == j and L.shape == R.T.shape and np.array_equal(L, R.T):
-                    # A congruence L V L^T: the (b, a) entry adds the transpose of the (a, b)
-                    # entry's term, so one entry per scalar, weight 2 off the diagonal.
-                    a, b = _upper_triangle(r)
-                    pi = sp.csc_matrix((np.where(a == b, 1.0, 2.0), (a + r * b, np.arange(a.size))), shape=(r * c, v.size))
-                elif v.symmetric or t.transpose:
-                    pi = sp.csc_matrix((np.ones(r * c), (np.arange(r * c), _scalar_map(t))), shape=(r * c, v.size))
-                out.append(
-                    _Term(
-                        node_of[v], start_of[v], slice(off[i], off[i + 1]), slice(off[j], off[j + 1]),
-                        L, R, t.scale * (0.5 if i == j else 1.0), pi, (r, c),
-                    )
-                )
+            out.extend(_block_terms(expr, slice(off[i], off[i + 1]), slice(off[j], off[j + 1]), i == j, node_of, start_of))
     return _merged(out)
+
+
+def _eliminated_terms(lmi, node_of: dict, start_of: dict) -> tuple[list[_Term], tuple[int, ...]]:
+    """Terms of a cone [[W, B], [B^T, N]] whose slack W is eliminated
+    (:mod:`lmi.backends.slack_elimination`): those of B and of N, and N's terms once more in
+    the off-diagonal block (K N), with the left factors that are premultiplied by K at each
+    iteration.  Returns the terms and the positions of the K N terms."""
+    off = lmi.offsets
+    top, rest = slice(off[0], off[1]), slice(off[1], off[2])
+    N = lmi.blocks[1][0]
+    base = _merged(_block_terms(lmi.blocks[0][1], top, rest, False, node_of, start_of)
+                   + _block_terms(N, rest, rest, True, node_of, start_of))
+    kn = _merged(_block_terms(N, top, rest, False, node_of, start_of))
+    return base + kn, tuple(range(len(base), len(base) + len(kn)))
+
+
+def _eliminable(lmi, incidence: dict, c: int) -> Variable | None:
+    """The slack W of a PSD cone [[W, B], [B^T, N]] that can be eliminated in closed form:
+    a symmetric variable alone in block (1, 1) (identity coefficient) and in no other cone
+    or local orthant row (dense rows, e.g. a trace bound, are allowed); else None."""
+    if len(lmi.sizes) != 2 or len(lmi.blocks[0][0].terms) != 1:
+        return None
+    t = lmi.blocks[0][0].terms[0]
+    v = t.variable
+    if not v.symmetric or t.left is not None or t.right is not None or t.scale != 1.0:
+        return None
+    if incidence[v] != [("psd", c)] or v in lmi.blocks[0][1].variables or v in lmi.blocks[1][0].variables:
+        return None
+    return v
 
 
 def _merged(terms: list[_Term]) -> list[_Term]:
@@ -316,14 +364,18 @@ def _merged(terms: list[_Term]) -> list[_Term]:
     return out
 
 
-def _pair_plans(nodes: np.ndarray, starts: np.ndarray, entries, shapes, form: str | None = None) -> tuple[dict, float]:
+def _pair_plans(nodes: np.ndarray, starts: np.ndarray, entries, shapes, form: str | None = None,
+                needed=None) -> tuple[dict, float]:
     """Per term pair (i <= j) of a group: the cheaper of the gathered and the outer-product form
     (:func:`_group_blocks`), and the modelled cost of one formation of the group by terms.
-    ``form`` = "gathered" or "outer" imposes one form (where the outer one applies)."""
+    ``form`` = "gathered" or "outer" imposes one form (where the outer one applies);
+    ``needed(i, j)`` false leaves a pair out (it contributes nothing)."""
     cones = nodes.shape[1]
     plans, cost = {}, 0.0
     for i in range(len(entries)):
         for j in range(i, len(entries)):
+            if needed is not None and not needed(i, j):
+                continue
             gathered = GATHER_COST * cones * sum(w1.size for w1, _, _ in entries[i]) * sum(
                 w2.size for w2, _, _ in entries[j]) * (SYMMETRIC_SHARE if i == j else 1.0)
             keys = np.stack([nodes[i], nodes[j], starts[i], starts[j]], axis=1)
@@ -361,27 +413,38 @@ def _cone_columns(A_rows: sp.csr_matrix, where: np.ndarray, within: np.ndarray):
     return block, tuple(runs)
 
 
-def _cone_groups(psd, node_of: dict, start_of: dict) -> tuple[_ConeGroup, ...]:
+def _cone_groups(psd, node_of: dict, start_of: dict, slacks: dict) -> tuple[_ConeGroup, ...]:
     by_layout: dict[tuple, list] = {}
     for c, l in enumerate(psd):
-        terms = _lmi_terms(l, node_of, start_of)
-        by_layout.setdefault((l.size, tuple(t.signature for t in terms)), []).append((c, terms))
+        elimination = None
+        if c in slacks:
+            terms, k_terms = _eliminated_terms(l, node_of, start_of)
+            elimination = (l.sizes[0], k_terms)
+        else:
+            terms = _lmi_terms(l, node_of, start_of)
+        by_layout.setdefault((l.size, elimination, tuple(t.signature for t in terms)), []).append((c, terms))
     groups = []
-    for (d, _), members in by_layout.items():
+    for (d, elimination, _), members in by_layout.items():
         cones = np.array([c for c, _ in members])
         per = list(zip(*[terms for _, terms in members]))  # per term position: that term of every cone
         entries = tuple(_pi_entries(ts[0]) for ts in per)
         v = sum(var.size for var in psd[cones[0]].variables)
         nodes = np.array([[t.node for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members))
         starts = np.array([[t.start for t in ts] for ts in per], dtype=np.int64).reshape(len(per), len(members))
-        pairs, by_terms = _pair_plans(nodes, starts, entries, [ts[0].vec_shape for ts in per])
+        needed = None
+        if elimination is not None:
+            # under the block-diagonal scaling D, off-diagonal-block and diagonal-block terms
+            # do not couple (their traces vanish)
+            off_block = [ts[0].rows != ts[0].cols for ts in per]
+            needed = lambda i, j: off_block[i] == off_block[j]  # noqa: E731
+        pairs, by_terms = _pair_plans(nodes, starts, entries, [ts[0].vec_shape for ts in per], needed=needed)
         coefs = [ts[0].coef for ts in per]
         weights = {
             (i, j): [[2.0 * coefs[i] * coefs[j] * np.outer(w1, w2) for w2, _, _ in entries[j]]
                      for w1, _, _ in entries[i]]
             for i, j in pairs
         }
-        dense = len(cones) * _dense_cost(d, v)
+        dense = math.inf if elimination is not None else len(cones) * _dense_cost(d, v)
         groups.append(
             _ConeGroup(
                 cones,
@@ -395,13 +458,32 @@ def _cone_groups(psd, node_of: dict, start_of: dict) -> tuple[_ConeGroup, ...]:
                 weights,
                 dense < by_terms,
                 min(dense, by_terms),
+                elimination,
             )
         )
     return tuple(groups)
 
 
+#: The last plan made, by the identity of its (immutable) SDP: the automatic solver choice
+#: plans a problem and the structured solve then needs the same plan.
+_LAST_PLAN: list = [None, None]
+
+
 def plan_sdp(sdp: SDP) -> StructuredPlan:
-    """Symbolic analysis of ``sdp``: supernodes, border, elimination order, per-cone method, modelled costs."""
+    """Symbolic analysis of ``sdp``: supernodes, border, elimination order, per-cone method, modelled costs.
+
+    The SDP is immutable, so the plan of the last SDP planned is kept and returned for the
+    same object.
+    """
+    ref, plan = _LAST_PLAN
+    if ref is not None and ref() is sdp:
+        return plan
+    plan = _plan(sdp)
+    _LAST_PLAN[:] = [weakref.ref(sdp), plan]
+    return plan
+
+
+def _plan(sdp: SDP) -> StructuredPlan:
     psd = [l for l in sdp.lmis if l.size > 1]
     scalar_lmis = [l for l in sdp.lmis if l.size == 1]
     # Incidence: which constraints each variable occurs in.
@@ -416,9 +498,11 @@ def plan_sdp(sdp: SDP) -> StructuredPlan:
         for v in rows[r]:
             incidence[v].append(("row", r))
     border = tuple(v for v in sdp.variables if not incidence[v])
+    slacks = {c: v for c, l in enumerate(psd) if (v := _eliminable(l, incidence, c)) is not None}
+    eliminated = set(slacks.values())
     groups: dict[tuple, list[Variable]] = {}
     for v in sdp.variables:
-        if incidence[v]:
+        if incidence[v] and v not in eliminated:
             groups.setdefault(tuple(incidence[v]), []).append(v)
     nodes = tuple(tuple(g) for g in groups.values())
     node_of, start_of = {}, {}
@@ -430,7 +514,7 @@ def plan_sdp(sdp: SDP) -> StructuredPlan:
     widths = [sum(v.size for v in g) for g in nodes]
     edges = set()
     for l in psd:
-        ks = sorted({node_of[v] for v in l.variables})
+        ks = sorted({node_of[v] for v in l.variables if v not in eliminated})
         edges.update((a, b) for a in ks for b in ks if a < b)
     for r in local:
         ks = sorted({node_of[v] for v in rows[r]})
@@ -439,11 +523,11 @@ def plan_sdp(sdp: SDP) -> StructuredPlan:
     scaling = float(sum(10.0 * l.size**3 for l in psd))
     n_rows = sum(l.size**2 for l in psd)
     memory = 3e8 + 8.0 * (2 * ordering.entries + 6 * n_rows + 4 * sum(v.size for v in sdp.variables) * (len(dense) + 1))
-    cone_groups = _cone_groups(psd, node_of, start_of)
+    cone_groups = _cone_groups(psd, node_of, start_of, slacks)
     formation = sum(g.cost for g in cone_groups)
     return StructuredPlan(
         nodes, ordering, border, len(dense), float(formation), ordering.flops, scaling, float(memory),
-        cone_groups, tuple(local),
+        cone_groups, tuple(local), slacks,
     )
 
 
@@ -585,7 +669,7 @@ def _gathered(entries1, entries2, weights, Pm, Qm, Pp, Qp, symmetric: bool) -> n
     return K
 
 
-def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, pairs) -> None:
+def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, pairs, lefts=None) -> None:
     r"""Add :math:`[\operatorname{tr}(F_iSF_jS)]` of every cone of ``group`` (S: stacked
     scalings) to the upper blocks (the two trace identities of the module docstring).
 
@@ -596,12 +680,14 @@ def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, p
     the same block (e.g. the gain variables shared by all vertices of a robust LMI), the
     outer-product form of :func:`_outer_form`, which sums those cones in one product and
     then takes the entries of ``pi``.  No Kronecker product of the matrices is formed.
-    ``pairs``: the term pairs (i, j) to add (a share of the work of :class:`_NormalSolver`).
+    ``pairs``: the term pairs (i, j) to add (a share of the work of :class:`_NormalSolver`);
+    ``lefts``: the stacked left factors, when they differ from the group's (K N terms).
     """
     T = group.template
+    lefts = group.lefts if lefts is None else lefts
     for i, j in pairs:
-        t1, L1, R1 = T[i], group.lefts[i], group.rights[i]
-        t2, L2, R2 = T[j], group.lefts[j], group.rights[j]
+        t1, L1, R1 = T[i], lefts[i], group.rights[i]
+        t2, L2, R2 = T[j], lefts[j], group.rights[j]
         Pm = R1 @ S[:, t1.cols, t2.rows] @ L2
         Qm = R2 @ S[:, t2.cols, t1.rows] @ L1
         Pp = R1 @ S[:, t1.cols, t2.cols] @ np.swapaxes(R2, 1, 2)
@@ -665,13 +751,15 @@ def idle_cores() -> int:
     return max(1, min(cores, int(cores - load + 1.5)))
 
 
-def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
+def _formation(plan: StructuredPlan, scalings: list, columns: dict, reductions: dict) -> dict:
     """The upper blocks of the normal matrix from every PSD cone (orthant rows aside).
 
     The work -- the cones of the dense method, and the term pairs of each other cone group --
     is split into as many shares of about equal modelled cost as :func:`idle_cores` allows,
     each formed by a thread into blocks of its own (the NumPy products release the
-    interpreter lock), then summed.
+    interpreter lock), then summed.  ``reductions``: per group with an eliminated slack
+    (by id), its :class:`lmi.backends.slack_elimination.Reduction` -- the group is formed
+    with the scaling D and the K N terms' left factors K L.
     """
     o = plan.ordering
     pos, widths = o.position, o.widths
@@ -687,11 +775,19 @@ def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
         shares[k].append((group, pair))
         loads[k] += cost
 
-    stacked = {}  # per term-method group: its cones' S = r r^T, stacked
+    stacked, lefts = {}, {}  # per term-method group: its cones' S = r r^T, stacked; left factors
     for group in plan.cone_groups:
-        if not group.dense:
+        if group.dense:
+            continue
+        red = reductions.get(id(group))
+        if red is None:
             R = np.stack([scalings[c] for c in group.cones])
             stacked[id(group)] = R @ np.swapaxes(R, 1, 2)
+            lefts[id(group)] = group.lefts
+        else:
+            stacked[id(group)] = red.D
+            k_terms = group.elimination[1]
+            lefts[id(group)] = tuple(red.K @ L if i in k_terms else L for i, L in enumerate(group.lefts))
 
     def form(share) -> dict:
         blocks: dict = {}
@@ -699,7 +795,7 @@ def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
             if pair is None:
                 _dense_blocks(group, scalings, columns, pos, widths, blocks)
             else:
-                _group_blocks(group, stacked[id(group)], pos, widths, blocks, (pair,))
+                _group_blocks(group, stacked[id(group)], pos, widths, blocks, (pair,), lefts[id(group)])
         return blocks
 
     if len(shares) == 1:
@@ -717,12 +813,21 @@ def _formation(plan: StructuredPlan, scalings: list, columns: dict) -> dict:
 
 
 class _NormalSolver:
-    """Factor of the normal matrix at one scaling W, with the dense rows and the border."""
+    """Factor of the normal matrix at one scaling W, with the eliminated slacks, the dense rows
+    and the border."""
 
     def __init__(self, plan: StructuredPlan, W: dict, data: _Data):
         o = plan.ordering
         pos, widths = o.position, o.widths
-        blocks = _formation(plan, [np.array(r) for r in W["rti"]], data.columns)
+        scalings = [np.array(r) for r in W["rti"]]
+        self.slacks = []  # (SlackCones, Reduction) per group with an eliminated slack
+        reductions = {}
+        for group, cones in zip((g for g in plan.cone_groups if g.elimination is not None), data.slacks):
+            R = np.stack([scalings[c] for c in group.cones])
+            red = slack_elimination.reduce(R @ np.swapaxes(R, 1, 2), group.elimination[0])
+            reductions[id(group)] = red
+            self.slacks.append((cones, red))
+        blocks = _formation(plan, scalings, data.columns, reductions)
         dl = np.array(W["d"]).ravel()
         for r, parts in data.local:
             w = 1.0 / dl[r] ** 2
@@ -740,17 +845,16 @@ class _NormalSolver:
                 self.factor = BlockCholesky(o, blocks)
         except np.linalg.LinAlgError as exc:
             raise ArithmeticError(f"normal matrix not positive definite ({exc})") from None
-        node_idx, border_idx = data.node_idx, data.border_idx
-        self.node_idx, self.border_idx, self.n = node_idx, border_idx, data.n
-        self.dense = dense = data.dense
-        if dense is not None:
-            rows, U = dense
-            Dinv = dl[rows] ** 2
-            self.Uy = {k: U[idx] for k, idx in enumerate(node_idx)}
-            self.Uz = U[border_idx]
-            self.Zy = self.factor.solve(self.Uy)
-            core = np.diag(Dinv) + sum(self.Uy[k].T @ self.Zy[k] for k in self.Uy)
-            nz = border_idx.size
+        self.node_idx, self.border_idx, self.n = data.node_idx, data.border_idx, data.n
+        self.dense = data.dense
+        if self.dense is not None:
+            rows, U = self.dense
+            self.Uy = U.copy()
+            self.Uy[self.border_idx] = 0.0
+            self.Uz = U[self.border_idx]
+            self.Zy = np.stack([self._sparse_solve(u) for u in self.Uy.T], axis=1)
+            core = np.diag(dl[rows] ** 2) + self.Uy.T @ self.Zy
+            nz = self.border_idx.size
             small = np.zeros((len(rows) + nz, len(rows) + nz))
             small[: len(rows), : len(rows)] = -core
             small[: len(rows), len(rows) :] = self.Uz.T
@@ -758,20 +862,34 @@ class _NormalSolver:
             self.small = sla.lu_factor(small)
             self.n_dense = len(rows)
 
-    def solve(self, r: np.ndarray) -> np.ndarray:
-        ry = {k: r[idx] for k, idx in enumerate(self.node_idx)}
-        out = np.zeros(self.n)
-        xy = self.factor.solve(ry)
-        if self.dense is not None:
-            rhs = np.concatenate([-sum(self.Uy[k].T @ xy[k] for k in xy), r[self.border_idx]])
-            wz = sla.lu_solve(self.small, rhs)
-            w = wz[: self.n_dense]
-            for k in xy:
-                xy[k] = xy[k] - self.Zy[k] @ w
-            out[self.border_idx] = wz[self.n_dense :]
+    def _sparse_solve(self, r: np.ndarray) -> np.ndarray:
+        """:math:`H_0^{-1}r` (H without the dense rows) on the nodes and the eliminated slacks;
+        zero on the border."""
+        r = r.copy()
+        slack_parts = []
+        for cones, red in self.slacks:
+            xw = cones.slack_solve(red, r)
+            r -= cones.coupling(red, xw)
+            slack_parts.append(xw)
+        xy = self.factor.solve({k: r[idx] for k, idx in enumerate(self.node_idx)})
+        x = np.zeros(self.n)
         for k, idx in enumerate(self.node_idx):
-            out[idx] = xy[k]
-        return out
+            x[idx] = xy[k]
+        for (cones, red), xw in zip(self.slacks, slack_parts):
+            cones.scatter(x, xw - cones.back(red, x))
+        return x
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        if self.dense is None:
+            return self._sparse_solve(r)
+        ry = r.copy()
+        ry[self.border_idx] = 0.0
+        x = self._sparse_solve(ry)
+        rhs = np.concatenate([-(self.Uy.T @ x), r[self.border_idx]])
+        wz = sla.lu_solve(self.small, rhs)
+        x -= self.Zy @ wz[: self.n_dense]
+        x[self.border_idx] = wz[self.n_dense :]
+        return x
 
 
 @dataclass(frozen=True)
@@ -789,6 +907,7 @@ class _Data:
     border_idx: np.ndarray  # scalars of the border variables
     columns: dict  # dense-method cones: (A_c, node runs, svec pattern)
     n: int  # scalar unknowns
+    slacks: tuple  # SlackCones per group with an eliminated slack, in plan.cone_groups order
 
 
 def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
@@ -830,7 +949,17 @@ def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
             r = np.concatenate([np.arange(k + 1) for k in range(d)])
             block, runs = _cone_columns(Acsr[first : first + r.size], where, within)
             columns[c] = (block, runs, (r, q, np.where(r == q, 1.0, 1.0 / _SQRT2)))
-    return _Data(G, h, dims, new, factor, local, dense, node_idx, border_idx, columns, n)
+    slacks = []
+    for group in plan.cone_groups:
+        if group.elimination is not None:
+            rows, cols = [], []
+            for c in group.cones:
+                first, d = psd_rows[c]
+                rows.append(Acsr[first : first + d * (d + 1) // 2])
+                v = plan.slacks[int(c)]
+                cols.append(np.arange(form.offsets[v], form.offsets[v] + v.size))
+            slacks.append(slack_elimination.slack_cones(rows, cols, group.elimination[0], psd_rows[group.cones[0]][1]))
+    return _Data(G, h, dims, new, factor, local, dense, node_idx, border_idx, columns, n, tuple(slacks))
 
 
 def solve_structured(form: ConicForm, plan: StructuredPlan, options: dict | None = None) -> ConicRun:
