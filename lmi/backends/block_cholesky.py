@@ -124,13 +124,22 @@ def _greedy(widths: tuple[int, ...], edges, score) -> BlockOrdering:
     return BlockOrdering(tuple(order), tuple(position), later, widths, float(flops), int(entries))
 
 
+#: Widest run of mutually independent nodes amalgamated by :func:`supernodes` (their joint
+#: block is factored densely, which costs more than separate factors as it widens).
+SMALL_RUN = 64
+
+
 def supernodes(ordering: BlockOrdering) -> tuple[tuple[int, ...], ...]:
     """Runs of nodes, consecutive in elimination order, that factor as one dense block.
 
     Node k joins the run of the node eliminated just before it, j, when k is j's first later
     neighbour and the rest of j's later neighbours are exactly k's (the fundamental
     supernodes of the filled graph; e.g. the vertex Lyapunov matrices of one step of a
-    robust LMI).  Factoring a run at once gives the same factor with fewer, larger BLAS calls.
+    robust LMI); or when k and j are not adjacent and have the same later neighbours (e.g.
+    the scalar cost slacks of a cyclic LMI that all border one Lyapunov matrix), up to a run
+    of :data:`SMALL_RUN` scalars: their joint diagonal block is block diagonal and stays so,
+    and one rank-k update replaces k rank-one updates of the neighbour block.  Factoring a run at once gives the same factor with
+    fewer, larger BLAS calls.
     """
     runs: list[list[int]] = []
     for k in ordering.order:
@@ -138,6 +147,12 @@ def supernodes(ordering: BlockOrdering) -> tuple[tuple[int, ...], ...]:
             j = runs[-1][-1]
             later = ordering.later[j]
             if later and later[0] == k and later[1:] == ordering.later[k]:
+                runs[-1].append(k)
+                continue
+            widths = ordering.widths
+            if later and later == ordering.later[k] and len(runs[-1]) == sum(
+                    ordering.later[i] == later for i in runs[-1]) \
+                    and sum(widths[i] for i in runs[-1]) + widths[k] <= SMALL_RUN:
                 runs[-1].append(k)
                 continue
         runs.append([k])

@@ -85,6 +85,7 @@ platform without its wheels falls back to Clarabel in the automatic choice).
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import math
 import os
@@ -664,9 +665,21 @@ def _gathered(entries1, entries2, weights, Pm, Qm, Pp, Qp, symmetric: bool) -> n
                 term *= w[rows, cols]
                 K[:, rows, cols] += term
     if symmetric:
-        lower = np.tril_indices(n1, -1)
-        K[:, lower[0], lower[1]] = K[:, lower[1], lower[0]]
+        rows, cols, mask = _strict_lower(n1)
+        if few:  # a masked copy per cone: 2x faster than fancy indexing on large blocks
+            for k in range(cones):
+                np.copyto(K[k], K[k].T, where=mask)
+        else:  # (and 4x slower on many small ones, measured)
+            K[:, rows, cols] = K[:, cols, rows]
     return K
+
+
+@functools.lru_cache(maxsize=64)
+def _strict_lower(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns and mask of the strict lower triangle of an n x n matrix (cached: at
+    n = 990 forming the indices took as long as the mirrored copy)."""
+    rows, cols = np.tril_indices(n, -1)
+    return rows, cols, np.tri(n, k=-1, dtype=bool)
 
 
 def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, pairs, lefts=None) -> None:
@@ -812,6 +825,14 @@ def _formation(plan: StructuredPlan, scalings: list, columns: dict, reductions: 
     return blocks
 
 
+def _outer_index(ia, ib):
+    """Index of the block ia x ib (each a slice or an index array)."""
+    if isinstance(ia, slice) and isinstance(ib, slice):
+        return ia, ib
+    as_array = lambda i: np.arange(i.start, i.stop) if isinstance(i, slice) else i  # noqa: E731
+    return np.ix_(as_array(ia), as_array(ib))
+
+
 class _NormalSolver:
     """Factor of the normal matrix at one scaling W, with the eliminated slacks, the dense rows
     and the border."""
@@ -837,7 +858,7 @@ class _NormalSolver:
                         blk = blocks.get((a, b))
                         if blk is None:
                             blk = blocks[(a, b)] = np.zeros((widths[a], widths[b]))
-                        blk[np.ix_(ia, ib)] += w * np.outer(va, vb)
+                        blk[_outer_index(ia, ib)] += w * np.outer(va, vb)
         try:
             # BLAS threads only on an idle machine: OpenBLAS threads wait actively, and on a core
             # that other work also uses they made a whole solve 2.6x slower (measured)
@@ -852,7 +873,7 @@ class _NormalSolver:
             self.Uy = U.copy()
             self.Uy[self.border_idx] = 0.0
             self.Uz = U[self.border_idx]
-            self.Zy = np.stack([self._sparse_solve(u) for u in self.Uy.T], axis=1)
+            self.Zy = self._sparse_solve(self.Uy)
             core = np.diag(dl[rows] ** 2) + self.Uy.T @ self.Zy
             nz = self.border_idx.size
             small = np.zeros((len(rows) + nz, len(rows) + nz))
@@ -864,20 +885,22 @@ class _NormalSolver:
 
     def _sparse_solve(self, r: np.ndarray) -> np.ndarray:
         """:math:`H_0^{-1}r` (H without the dense rows) on the nodes and the eliminated slacks;
-        zero on the border."""
-        r = r.copy()
+        zero on the border.  ``r``: (n,) or (n, k), the k columns in one factor solve."""
+        R = np.array(r, dtype=float).reshape(self.n, -1)
         slack_parts = []
         for cones, red in self.slacks:
-            xw = cones.slack_solve(red, r)
-            r -= cones.coupling(red, xw)
+            xw = [cones.slack_solve(red, R[:, j]) for j in range(R.shape[1])]
+            for j, part in enumerate(xw):
+                R[:, j] -= cones.coupling(red, part)
             slack_parts.append(xw)
-        xy = self.factor.solve({k: r[idx] for k, idx in enumerate(self.node_idx)})
-        x = np.zeros(self.n)
+        xy = self.factor.solve({k: R[idx] for k, idx in enumerate(self.node_idx)})
+        X = np.zeros_like(R)
         for k, idx in enumerate(self.node_idx):
-            x[idx] = xy[k]
+            X[idx] = xy[k]
         for (cones, red), xw in zip(self.slacks, slack_parts):
-            cones.scatter(x, xw - cones.back(red, x))
-        return x
+            for j, part in enumerate(xw):
+                cones.scatter(X[:, j], part - cones.back(red, X[:, j]))
+        return X.reshape(np.shape(r))
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         if self.dense is None:
@@ -901,7 +924,7 @@ class _Data:
     dims: dict
     new: np.ndarray
     factor: np.ndarray
-    local: list  # orthant rows on at most two variables: (row, [(node, positions, values)])
+    local: list  # orthant rows on at most two variables: (row, [(node, positions (slice or array), values)])
     dense: tuple | None  # (rows, U) of the dense orthant rows
     node_idx: list  # scalars of each node
     border_idx: np.ndarray  # scalars of the border variables
@@ -932,7 +955,11 @@ def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
         parts = []
         for k in np.unique(where[g.indices]):
             sel = where[g.indices] == k
-            parts.append((int(k), within[g.indices[sel]], g.data[sel]))
+            at = within[g.indices[sel]]
+            # a slice when the row covers a contiguous run of the node (a whole Lyapunov
+            # matrix): its outer product is then added without fancy indexing
+            contiguous = np.all(np.diff(at) == 1)
+            parts.append((int(k), slice(int(at[0]), int(at[-1]) + 1) if contiguous else at, g.data[sel]))
         local.append((r, parts))
     dense_rows = [r for r in range(dims["l"]) if r not in set(plan.local_rows)]
     dense = (dense_rows, Al[dense_rows].toarray().T) if dense_rows else None
