@@ -13,6 +13,7 @@ CVXOPT is an optional dependency; without it these tests are skipped.
 """
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -152,6 +153,21 @@ def test_closed_form_slack_elimination_equals_the_dense_schur_complement(rng):
     Y[pr, pc] = Y[pc, pr] = r * pw
     X = red.T11inv[0] @ Y @ red.T11inv[0]
     np.testing.assert_allclose(X[pr, pc] / pw, np.linalg.solve(Hss, r), rtol=1e-10)
+
+
+def test_idle_cores_discounts_this_process_own_load(monkeypatch):
+    """The load average counts this process: its own share is not other work (closed form
+    of the 1-minute exponential average, structured._own_load)."""
+    own = structured._own_load()  # this test process: at most all of its cores, busy
+    assert 0.0 <= own <= (os.cpu_count() or 1) + 1e-9
+    monkeypatch.setattr(structured.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(structured.os, "getloadavg", lambda: (1.9, 1.9, 1.9))
+    monkeypatch.setattr(structured, "_own_load", lambda: 1.8)  # this process: two busy threads
+    assert structured.idle_cores() == 2
+    monkeypatch.setattr(structured, "_own_load", lambda: 0.9)  # one thread, and one other busy core
+    assert structured.idle_cores() == 1
+    monkeypatch.setattr(structured.os, "getloadavg", lambda: (5.0, 5.0, 5.0))
+    assert structured.idle_cores() == 1
 
 
 def test_block_cholesky_on_a_ring_equals_a_dense_solve(rng):

@@ -22,7 +22,7 @@ which is solved through the normal equations
     \qquad S_c = (r_cr_c^T)^{-1},
 
 (:math:`W_c(X) = r_c^TXr_c` is CVXOPT's Nesterov-Todd scaling of cone c, :math:`F_{c,i}`
-the coefficient of the i-th scalar unknown in LMI c).  Three structures are used:
+the coefficient of the i-th scalar unknown in LMI c).  Four structures are used:
 
 * **Blocks from the terms.**  An LMI is a sum of terms
   :math:`s\,L\,\mathrm{op}(V)\,R` placed in block (i, j) of the matrix (plus the
@@ -754,14 +754,40 @@ def _dense_blocks(groups, scalings, columns: dict, pos, widths, blocks: dict) ->
 
 
 def idle_cores() -> int:
-    """Cores of this process's CPU set not busy with other work: from the 1-minute load average,
-    which counts this process (a core counts as idle when other work loads it less than half)."""
+    r"""Cores of this process's CPU set not busy with other work (a core counts as idle when
+    other work loads it less than three quarters: the load average of work that has just
+    ended decays over a minute or two).
+
+    Other work is the 1-minute load average less this process's own share of it: the load
+    average is an exponential average over a minute, so a process that has run for t
+    seconds at a mean of :math:`\rho` busy cores adds about :math:`\rho(1 - e^{-t/60})`
+    (its threads would otherwise count against themselves and switch themselves off).
+    """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     try:
         load = os.getloadavg()[0]
     except OSError:
         return 1
-    return max(1, min(cores, int(cores - load + 1.5)))
+    others = max(0.0, load - _own_load())
+    return max(1, min(cores, int(cores - others + 0.75)))
+
+
+def _own_load() -> float:
+    """This process's share of the 1-minute load average (:func:`idle_cores`); 1 when its
+    start time cannot be read (the previous assumption: one busy core)."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+    except (OSError, IndexError, ValueError):
+        return 1.0
+    alive = uptime - start_ticks / os.sysconf("SC_CLK_TCK")
+    if alive <= 0.0:
+        return 0.0
+    busy = os.times()
+    rate = (busy.user + busy.system) / alive
+    return rate * (1.0 - math.exp(-alive / 60.0))
 
 
 def _formation(plan: StructuredPlan, scalings: list, columns: dict, reductions: dict) -> dict:
