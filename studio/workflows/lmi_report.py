@@ -115,7 +115,7 @@ def lmi_report_section(out: Path, log: TextIO, *, quick: bool = False) -> list[s
     ``quick`` uses N = (4, 8) and a robust design at N = 2 on a 3 x 3 grid (tests).
     """
     steps = (4, 8) if quick else (8, 16, 32)
-    robust_steps, points = (2, 3) if quick else (8, 5)
+    robust_steps, points = (2, 3) if quick else (28, 5)
     continuous, rows = _convergence(steps, log)
     robust, nominal, checks, t_robust = _robust(robust_steps, points, log)
     var_steps = 4 if quick else 16
