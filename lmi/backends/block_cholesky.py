@@ -32,7 +32,7 @@ import numpy as np
 from scipy.linalg.blas import dsyrk, dtrsm
 from scipy.linalg.lapack import dpotrf, dtrtrs
 
-__all__ = ["BlockOrdering", "block_ordering", "supernodes", "BlockCholesky"]
+__all__ = ["BlockOrdering", "block_ordering", "elimination_cost", "supernodes", "BlockCholesky"]
 
 
 @dataclass(frozen=True)
@@ -64,14 +64,17 @@ class BlockOrdering:
     entries: int
 
 
-def _cost(s: float, f: float) -> float:
+def elimination_cost(s: float, f: float) -> float:
+    """Flops of eliminating a node of width s whose neighbours have total width f:
+    :math:`s^3/3` (its Cholesky factor) + :math:`s^2f` (the triangular solve) + :math:`sf^2`
+    (the update of the neighbour block)."""
     return s**3 / 3 + s * s * f + s * f * f
 
 
 #: Greedy scores tried by :func:`block_ordering` (s: width of the node, f: width of its
 #: neighbours): the elimination cost, and the neighbour width per eliminated scalar.
 SCORES = {
-    "cost": _cost,
+    "cost": elimination_cost,
     "degree per width": lambda s, f: f / s,
 }
 
@@ -106,7 +109,7 @@ def _greedy(widths: tuple[int, ...], edges, score) -> BlockOrdering:
         k = min(alive, key=lambda v: (key[v], v))
         nbrs = adj[k]
         f = sum(widths[j] for j in nbrs)
-        flops += _cost(widths[k], f)
+        flops += elimination_cost(widths[k], f)
         entries += widths[k] * (widths[k] + 1) // 2 + widths[k] * f
         order.append(k)
         later_sets[k] = set(nbrs)

@@ -99,7 +99,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
-from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering
+from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering, elimination_cost
 from lmi.backends import slack_elimination
 from lmi.backends.sparse_clarabel import ConicForm, ConicRun, _scalar_map
 from lmi.problem import SDP, Variable
@@ -240,6 +240,9 @@ class StructuredPlan:
     slacks : dict
         PSD cone index -> its slack variable, eliminated in closed form
         (:mod:`lmi.backends.slack_elimination`; not a node of the factor).
+    slack_flops : float
+        Flops that eliminating those slacks by block Cholesky steps would add to the factor
+        (what a solver without the closed form pays; the automatic choice's model of Clarabel).
     """
 
     nodes: tuple[tuple[Variable, ...], ...]
@@ -253,6 +256,7 @@ class StructuredPlan:
     cone_groups: tuple
     local_rows: tuple
     slacks: dict
+    slack_flops: float
 
     @property
     def flops_per_iteration(self) -> float:
@@ -265,6 +269,7 @@ class StructuredPlan:
             "largest_node": max(self.ordering.widths, default=0),
             "border_variables": [v.name for v in self.border],
             "eliminated_slacks": len(self.slacks),
+            "slack_flops": self.slack_flops,
             "dense_rows": self.dense_rows,
             "formation_flops": self.formation_flops,
             "factor_flops": self.factor_flops,
@@ -526,9 +531,12 @@ def _plan(sdp: SDP) -> StructuredPlan:
     memory = 3e8 + 8.0 * (2 * ordering.entries + 6 * n_rows + 4 * sum(v.size for v in sdp.variables) * (len(dense) + 1))
     cone_groups = _cone_groups(psd, node_of, start_of, slacks)
     formation = sum(g.cost for g in cone_groups)
+    slack_flops = sum(
+        elimination_cost(v.size, sum(u.size for u in psd[c].variables if u is not v)) for c, v in slacks.items()
+    )
     return StructuredPlan(
         nodes, ordering, border, len(dense), float(formation), ordering.flops, scaling, float(memory),
-        cone_groups, tuple(local), slacks,
+        cone_groups, tuple(local), slacks, float(slack_flops),
     )
 
 

@@ -365,9 +365,11 @@ def clarabel_iteration_cost(sdp: SDP, plan: structured.StructuredPlan) -> float:
     r"""Modelled flops of one Clarabel iteration on ``sdp`` (module docstring).
 
     Per PSD cone of svec size t on v scalar unknowns :math:`t^3/3 + t^2v + tv^2 + c_et^2`,
-    plus the factorization of the reduced variable graph (``plan.factor_flops``).
+    plus the factorization of the reduced variable graph (``plan.factor_flops``, with the
+    slacks the structured path eliminates in closed form factored as nodes,
+    ``plan.slack_flops``).
     """
-    flops = plan.factor_flops
+    flops = plan.factor_flops + plan.slack_flops
     for l in sdp.lmis:
         if l.size > 1:
             t, v = _t(l.size), float(sum(x.size for x in l.variables))
