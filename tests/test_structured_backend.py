@@ -14,6 +14,7 @@ CVXOPT is an optional dependency; without it these tests are skipped.
 
 import dataclasses
 import os
+import time
 
 import numpy as np
 import pytest
@@ -76,10 +77,21 @@ def dense_normal_matrix(data, W):
     return H
 
 
+def unsymmetric_slack_cone(rng, n=3, p=2):
+    """A cost cone [[W, C P], [P C^T, 2 A P]] whose diagonal block is written unsymmetrically
+    (it means A P + P A^T): its slack W is eliminated, and K multiplies the symmetric part."""
+    A, C = rng.standard_normal((n, n)), rng.standard_normal((p, n))
+    P, W, gamma = Variable.sym("P", n), Variable.sym("W", p), Variable.sym("gamma", 1)
+    lmis = (LMI.from_blocks("cost", [[W, C @ P], [None, (A @ P) * 2.0 + np.eye(n)]]), LMI.from_blocks("P", [[P]]))
+    # the bound couples three variables, so it is a dense row (W stays cone-local)
+    return SDP("unsymmetric block", trace(gamma), lmis, inequalities=(trace(gamma) - trace(W) - trace(P),))
+
+
 def small_problems(rng):
     return {
         "robust, 2 vertices, N = 3": robust_state_feedback_lmi([plant(rng), plant(rng)]).sdp,
         "Riccati LMI, 2 segments": state_feedback_riccati_lmi(plant(rng, N=4), segments=2).sdp,
+        "slack cone with an unsymmetric block": unsymmetric_slack_cone(rng),
     }
 
 
@@ -106,6 +118,8 @@ def test_block_normal_matrix_equals_the_dense_product(rng, monkeypatch, method, 
         plan = structured.plan_sdp(sdp)
         if name.startswith("robust"):  # its cost slacks are eliminated in closed form
             assert len(plan.slacks) == 6, name
+        if name.startswith("slack"):
+            assert len(plan.slacks) == 1, name
         plan = dataclasses.replace(plan, cone_groups=tuple(imposed(g, method) for g in plan.cone_groups))
         data = structured._prepare(compile_sdp(sdp), plan)
         W = random_scaling(rng, data.dims)
@@ -135,7 +149,7 @@ def test_closed_form_slack_elimination_equals_the_dense_schur_complement(rng):
     slack = np.array([col[j] < p for j in range(row.size)])
     Hss, Hso, Hoo = H[np.ix_(slack, slack)], H[np.ix_(slack, ~slack)], H[np.ix_(~slack, ~slack)]
     schur = Hoo - Hso.T @ np.linalg.solve(Hss, Hso)
-    red = se.reduce(T[None], p)
+    red = se.reduction(T[None], p)
     K, D = red.K[0], red.D[0]
     reduced = []
     for j in np.flatnonzero(~slack):
@@ -168,6 +182,59 @@ def test_idle_cores_discounts_this_process_own_load(monkeypatch):
     assert structured.idle_cores() == 1
     monkeypatch.setattr(structured.os, "getloadavg", lambda: (5.0, 5.0, 5.0))
     assert structured.idle_cores() == 1
+
+
+def test_independent_small_nodes_factor_as_one_supernode(rng):
+    """Independent method: numpy.linalg.solve.  Scalar nodes that border the same hub (the cost
+    slacks of a cyclic LMI) form one run of :func:`supernodes`; the factor is unchanged."""
+    from lmi.backends.block_cholesky import supernodes
+
+    widths = [1, 1, 1, 2, 6, 6]  # nodes 0-3 border hub 4 only; hub 4 - node 5
+    edges = [(0, 4), (1, 4), (2, 4), (3, 4), (4, 5)]
+    off = np.concatenate([[0], np.cumsum(widths)])
+    M = np.zeros((off[-1], off[-1]))
+    for a, b in edges:
+        B = rng.standard_normal((widths[a], widths[b]))
+        M[off[a] : off[a + 1], off[b] : off[b + 1]] = B
+        M[off[b] : off[b + 1], off[a] : off[a + 1]] = B.T
+    M += off[-1] * np.eye(off[-1])
+    o = block_ordering(widths, edges)
+    assert any(len(run) >= 4 and set(run) == {0, 1, 2, 3} for run in supernodes(o))
+    blocks = {
+        (a, b): M[off[a] : off[a + 1], off[b] : off[b + 1]].copy()
+        for a in range(6) for b in range(6)
+        if o.position[a] <= o.position[b] and np.any(M[off[a] : off[a + 1], off[b] : off[b + 1]])
+    }
+    r = rng.standard_normal(off[-1])
+    x = BlockCholesky(o, blocks).solve({k: r[off[k] : off[k + 1]] for k in range(6)})
+    np.testing.assert_allclose(np.concatenate([x[k] for k in range(6)]), np.linalg.solve(M, r), rtol=1e-10, atol=1e-12)
+
+
+def test_plan_is_kept_for_the_same_sdp_only(rng, monkeypatch):
+    """The plan cache: the same SDP object and cost constants give the same plan; another SDP,
+    or other cost constants, a new one."""
+    sdp = robust_state_feedback_lmi([plant(rng), plant(rng)]).sdp
+    first = structured.plan_sdp(sdp)
+    assert structured.plan_sdp(sdp) is first
+    other = robust_state_feedback_lmi([plant(rng), plant(rng)]).sdp
+    assert structured.plan_sdp(other) is not first
+    monkeypatch.setattr(structured, "GATHER_COST", 2 * structured.GATHER_COST)
+    assert structured.plan_sdp(other) is not structured.plan_sdp(sdp)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs Linux /proc")
+def test_process_age_reads_the_start_time():
+    """Reference: a child process that sleeps 1.5 s after starting reports an age of at least
+    1.5 s and at most that plus its start-up (a wrong /proc field gives the uptime or 0)."""
+    import subprocess
+    import sys
+
+    code = "import time; time.sleep(1.5); from lmi.backends.structured import _process_age; print(_process_age())"
+    t0 = time.monotonic()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=os.getcwd())
+    wall = time.monotonic() - t0
+    age = float(out.stdout.strip())
+    assert 1.5 <= age <= wall + 0.1
 
 
 def test_block_cholesky_on_a_ring_equals_a_dense_solve(rng):

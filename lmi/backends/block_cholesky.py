@@ -141,10 +141,11 @@ def supernodes(ordering: BlockOrdering) -> tuple[tuple[int, ...], ...]:
     robust LMI); or when k and j are not adjacent and have the same later neighbours (e.g.
     the scalar cost slacks of a cyclic LMI that all border one Lyapunov matrix), up to a run
     of :data:`SMALL_RUN` scalars: their joint diagonal block is block diagonal and stays so,
-    and one rank-k update replaces k rank-one updates of the neighbour block.  Factoring a run at once gives the same factor with
+    and one update of the neighbour block replaces one per node.  Factoring a run at once gives the same factor with
     fewer, larger BLAS calls.
     """
     runs: list[list[int]] = []
+    widths = ordering.widths
     for k in ordering.order:
         if runs:
             j = runs[-1][-1]
@@ -152,10 +153,8 @@ def supernodes(ordering: BlockOrdering) -> tuple[tuple[int, ...], ...]:
             if later and later[0] == k and later[1:] == ordering.later[k]:
                 runs[-1].append(k)
                 continue
-            widths = ordering.widths
-            if later and later == ordering.later[k] and len(runs[-1]) == sum(
-                    ordering.later[i] == later for i in runs[-1]) \
-                    and sum(widths[i] for i in runs[-1]) + widths[k] <= SMALL_RUN:
+            independent = later == ordering.later[k] and all(ordering.later[i] == later for i in runs[-1])
+            if later and independent and sum(widths[i] for i in runs[-1]) + widths[k] <= SMALL_RUN:
                 runs[-1].append(k)
                 continue
         runs.append([k])

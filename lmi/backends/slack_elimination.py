@@ -50,8 +50,8 @@ map from W's scalars to the svec of :math:`\Delta_{11}`,
     (H_{vv} - H_{vW}H_{WW}^{-1}H_{Wv})\,x_v = r_v - H_{vW}H_{WW}^{-1}r_W,
 
 with :math:`\mathcal A_v` the cone's rows of the constraint matrix on the other unknowns.
-All of it is batched over the cones of a group (small dense products), two sparse
-products per solve.
+All of it is batched over the cones of a group (small dense products), with two sparse
+products per right-hand side.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["svec_pattern", "Reduction", "reduce", "SlackCones", "slack_cones"]
+__all__ = ["svec_pattern", "Reduction", "reduction", "SlackCones", "slack_cones"]
 
 
 def svec_pattern(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -96,7 +96,7 @@ class Reduction:
     T11inv: np.ndarray  # (E, p, p)
 
 
-def reduce(T: np.ndarray, p: int) -> Reduction:
+def reduction(T: np.ndarray, p: int) -> Reduction:
     """K, S and D of the module docstring from the stacked scalings T (E, d, d) and the slack size p."""
     T11, T12, T22 = T[:, :p, :p], T[:, :p, p:], T[:, p:, p:]
     T11inv = np.linalg.inv(T11)
@@ -157,9 +157,10 @@ def slack_cones(A_rows: list[sp.csr_matrix], slack_columns: list[np.ndarray], p:
 
     Raises
     ------
-    ValueError
+    RuntimeError
         A cone's slack block is not a scaled copy of the slack (one coefficient per scalar,
-        nothing else in the block, the slack nowhere else in the cone).
+        nothing else in the block, the slack nowhere else in the cone): the planner's
+        eligibility test (``lmi.backends.structured._eliminable``) and the conic form disagree.
     """
     tp = p * (p + 1) // 2
     wcols = np.zeros((len(A_rows), tp), dtype=np.int64)
@@ -170,7 +171,7 @@ def slack_cones(A_rows: list[sp.csr_matrix], slack_columns: list[np.ndarray], p:
         on = rows[:, cols].toarray()
         if cols.size != tp or np.count_nonzero(on[tp:]) or np.any(np.count_nonzero(on[:tp], axis=0) != 1) \
                 or np.any(np.count_nonzero(on[:tp], axis=1) != 1):
-            raise ValueError("slack block is not a scaled copy of the slack variable")
+            raise RuntimeError("internal: slack block is not a scaled copy of the slack variable")
         pos, s = np.nonzero(on[:tp])
         wcols[e, pos] = cols[s]
         beta[e, pos] = on[pos, s]
@@ -178,7 +179,7 @@ def slack_cones(A_rows: list[sp.csr_matrix], slack_columns: list[np.ndarray], p:
         other.data[np.isin(other.indices, cols)] = 0.0
         other.eliminate_zeros()
         if other[:tp].nnz:
-            raise ValueError("slack block holds other unknowns besides the slack")
+            raise RuntimeError("internal: slack block holds other unknowns besides the slack")
         kept.append(other)
     A = sp.vstack(kept, format="csr")
     return SlackCones(p, d, wcols, beta, A, sp.csr_matrix(A.T))

@@ -92,6 +92,7 @@ import os
 import time
 import weakref
 from concurrent.futures import ThreadPoolExecutor
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -327,7 +328,12 @@ def _eliminated_terms(lmi, node_of: dict, start_of: dict) -> tuple[list[_Term], 
     N = lmi.blocks[1][0]
     base = _merged(_block_terms(lmi.blocks[0][1], top, rest, False, node_of, start_of)
                    + _block_terms(N, rest, rest, True, node_of, start_of))
-    kn = _merged(_block_terms(N, top, rest, False, node_of, start_of))
+    # K times the symmetric part (N + N^T)/2, which is what the diagonal block means (it may
+    # be written unsymmetrically, e.g. 2 A P for A P + P A^T)
+    kn = _merged([
+        dataclasses.replace(t, coef=0.5 * t.coef)
+        for t in _block_terms(N, top, rest, False, node_of, start_of) + _block_terms(N.T, top, rest, False, node_of, start_of)
+    ])
     return base + kn, tuple(range(len(base), len(base) + len(kn)))
 
 
@@ -470,23 +476,35 @@ def _cone_groups(psd, node_of: dict, start_of: dict, slacks: dict) -> tuple[_Con
     return tuple(groups)
 
 
-#: The last plan made, by the identity of its (immutable) SDP: the automatic solver choice
-#: plans a problem and the structured solve then needs the same plan.
-_LAST_PLAN: list = [None, None]
+#: The last plan made: (weak reference to its SDP, the cost constants it was made with, the
+#: plan).  The automatic solver choice plans a problem and the structured solve then needs
+#: the same plan.
+_LAST_PLAN: list = [None, None, None]
+
+
+def _cost_constants() -> tuple:
+    return (GATHER_COST, OUTER_COST, SYMMETRIC_SHARE)
 
 
 def plan_sdp(sdp: SDP) -> StructuredPlan:
     """Symbolic analysis of ``sdp``: supernodes, border, elimination order, per-cone method, modelled costs.
 
-    The SDP is immutable, so the plan of the last SDP planned is kept and returned for the
-    same object.
+    The SDP is immutable, so the plan of the last SDP planned is kept (while that SDP lives)
+    and returned again for the same object and cost constants: callers share it and must
+    not modify it (``dataclasses.replace`` makes a modified copy).
     """
-    ref, plan = _LAST_PLAN
-    if ref is not None and ref() is sdp:
+    ref, constants, plan = _LAST_PLAN
+    if ref is not None and ref() is sdp and constants == _cost_constants():
         return plan
     plan = _plan(sdp)
-    _LAST_PLAN[:] = [weakref.ref(sdp), plan]
+    _LAST_PLAN[:] = [weakref.ref(sdp, _forget_plan), _cost_constants(), plan]
     return plan
+
+
+def _forget_plan(ref) -> None:
+    """Drop the kept plan when its SDP is collected."""
+    if _LAST_PLAN[0] is ref:
+        _LAST_PLAN[:] = [None, None, None]
 
 
 def _plan(sdp: SDP) -> StructuredPlan:
@@ -673,21 +691,27 @@ def _gathered(entries1, entries2, weights, Pm, Qm, Pp, Qp, symmetric: bool) -> n
                 term *= w[rows, cols]
                 K[:, rows, cols] += term
     if symmetric:
-        rows, cols, mask = _strict_lower(n1)
         if few:  # a masked copy per cone: 2x faster than fancy indexing on large blocks
+            mask = _strict_lower_mask(n1)
             for k in range(cones):
                 np.copyto(K[k], K[k].T, where=mask)
         else:  # (and 4x slower on many small ones, measured)
+            rows, cols = _strict_lower_indices(n1)
             K[:, rows, cols] = K[:, cols, rows]
     return K
 
 
-@functools.lru_cache(maxsize=64)
-def _strict_lower(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rows, columns and mask of the strict lower triangle of an n x n matrix (cached: at
-    n = 990 forming the indices took as long as the mirrored copy)."""
-    rows, cols = np.tril_indices(n, -1)
-    return rows, cols, np.tri(n, k=-1, dtype=bool)
+@functools.lru_cache(maxsize=32)
+def _strict_lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the strict lower triangle of an n x n matrix (cached: at n = 990
+    forming the indices took as long as the mirrored copy)."""
+    return np.tril_indices(n, -1)
+
+
+@functools.lru_cache(maxsize=32)
+def _strict_lower_mask(n: int) -> np.ndarray:
+    """Mask of the strict lower triangle of an n x n matrix (cached)."""
+    return np.tri(n, k=-1, dtype=bool)
 
 
 def _group_blocks(group: _ConeGroup, S: np.ndarray, pos, widths, blocks: dict, pairs, lefts=None) -> None:
@@ -774,28 +798,50 @@ def idle_cores() -> int:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     try:
         load = os.getloadavg()[0]
-    except OSError:
+    except (OSError, AttributeError):  # no load average (Windows)
         return 1
     others = max(0.0, load - _own_load())
     return max(1, min(cores, int(cores - others + 0.75)))
 
 
-def _own_load() -> float:
-    """This process's share of the 1-minute load average (:func:`idle_cores`); 1 when its
-    start time cannot be read (the previous assumption: one busy core)."""
+#: This process's load estimate: [monotonic time, CPU seconds, share of the load average]
+#: at the last call of :func:`_own_load`.
+_OWN_LOAD: list = []
+
+
+def _process_age() -> float | None:
+    """Seconds since this process started (Linux /proc), or None where that cannot be read."""
     try:
         with open("/proc/self/stat") as f:
-            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])  # field 22, starttime
         with open("/proc/uptime") as f:
             uptime = float(f.read().split()[0])
     except (OSError, IndexError, ValueError):
-        return 1.0
-    alive = uptime - start_ticks / os.sysconf("SC_CLK_TCK")
-    if alive <= 0.0:
-        return 0.0
-    busy = os.times()
-    rate = (busy.user + busy.system) / alive
-    return rate * (1.0 - math.exp(-alive / 60.0))
+        return None
+    return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
+
+
+def _own_load() -> float:
+    r"""This process's share of the 1-minute load average (:func:`idle_cores`).
+
+    The load average follows :math:`\ell \leftarrow \ell e^{-\Delta t/60} + n(1 -
+    e^{-\Delta t/60})` (n busy threads); the same average is kept of this process's CPU rate
+    between calls, started from its mean rate since it began (1 where its start time cannot
+    be read: the previous assumption, one busy core).
+    """
+    now, busy = time.monotonic(), os.times()
+    cpu = busy.user + busy.system
+    if not _OWN_LOAD:
+        age = _process_age()
+        own = 1.0 if age is None else (cpu / age) * (1.0 - math.exp(-age / 60.0)) if age > 0 else 0.0
+    else:
+        then, cpu_then, own = _OWN_LOAD
+        dt = now - then
+        if dt > 0.0:
+            decay = math.exp(-dt / 60.0)
+            own = own * decay + (cpu - cpu_then) / dt * (1.0 - decay)
+    _OWN_LOAD[:] = [now, cpu, own]
+    return own
 
 
 def _formation(plan: StructuredPlan, scalings: list, columns: dict, reductions: dict) -> dict:
@@ -879,7 +925,7 @@ class _NormalSolver:
         reductions = {}
         for group, cones in zip((g for g in plan.cone_groups if g.elimination is not None), data.slacks):
             R = np.stack([scalings[c] for c in group.cones])
-            red = slack_elimination.reduce(R @ np.swapaxes(R, 1, 2), group.elimination[0])
+            red = slack_elimination.reduction(R @ np.swapaxes(R, 1, 2), group.elimination[0])
             reductions[id(group)] = red
             self.slacks.append((cones, red))
         blocks = _formation(plan, scalings, data.columns, reductions)
