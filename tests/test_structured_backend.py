@@ -184,6 +184,20 @@ def test_idle_cores_discounts_this_process_own_load(monkeypatch):
     assert structured.idle_cores() == 1
 
 
+def assert_block_solve_equals_dense(rng, M, off, o):
+    """BlockCholesky on the upper blocks of M (block offsets ``off``, ordering ``o``) solves like
+    numpy.linalg.solve (the independent reference)."""
+    nodes = range(len(off) - 1)
+    blocks = {
+        (a, b): M[off[a] : off[a + 1], off[b] : off[b + 1]].copy()
+        for a in nodes for b in nodes
+        if o.position[a] <= o.position[b] and np.any(M[off[a] : off[a + 1], off[b] : off[b + 1]])
+    }
+    r = rng.standard_normal(off[-1])
+    x = BlockCholesky(o, blocks).solve({k: r[off[k] : off[k + 1]] for k in nodes})
+    np.testing.assert_allclose(np.concatenate([x[k] for k in nodes]), np.linalg.solve(M, r), rtol=1e-10, atol=1e-12)
+
+
 def test_independent_small_nodes_factor_as_one_supernode(rng):
     """Independent method: numpy.linalg.solve.  Scalar nodes that border the same hub (the cost
     slacks of a cyclic LMI) form one run of :func:`supernodes`; the factor is unchanged."""
@@ -200,14 +214,7 @@ def test_independent_small_nodes_factor_as_one_supernode(rng):
     M += off[-1] * np.eye(off[-1])
     o = block_ordering(widths, edges)
     assert any(len(run) >= 4 and set(run) == {0, 1, 2, 3} for run in supernodes(o))
-    blocks = {
-        (a, b): M[off[a] : off[a + 1], off[b] : off[b + 1]].copy()
-        for a in range(6) for b in range(6)
-        if o.position[a] <= o.position[b] and np.any(M[off[a] : off[a + 1], off[b] : off[b + 1]])
-    }
-    r = rng.standard_normal(off[-1])
-    x = BlockCholesky(o, blocks).solve({k: r[off[k] : off[k + 1]] for k in range(6)})
-    np.testing.assert_allclose(np.concatenate([x[k] for k in range(6)]), np.linalg.solve(M, r), rtol=1e-10, atol=1e-12)
+    assert_block_solve_equals_dense(rng, M, off, o)
 
 
 def test_plan_is_kept_for_the_same_sdp_only(rng, monkeypatch):
@@ -249,14 +256,7 @@ def test_block_cholesky_on_a_ring_equals_a_dense_solve(rng):
         M[off[b] : off[b + 1], off[a] : off[a + 1]] += B.T
     M += off[-1] * np.eye(off[-1])
     o = block_ordering(widths, edges)
-    blocks = {
-        (a, b): M[off[a] : off[a + 1], off[b] : off[b + 1]].copy()
-        for a in range(6) for b in range(6)
-        if o.position[a] <= o.position[b] and np.any(M[off[a] : off[a + 1], off[b] : off[b + 1]])
-    }
-    r = rng.standard_normal(off[-1])
-    x = BlockCholesky(o, blocks).solve({k: r[off[k] : off[k + 1]] for k in range(6)})
-    np.testing.assert_allclose(np.concatenate([x[k] for k in range(6)]), np.linalg.solve(M, r), rtol=1e-10, atol=1e-12)
+    assert_block_solve_equals_dense(rng, M, off, o)
 
 
 @pytest.mark.parametrize("vertices, N, n", [(2, 3, 3), (3, 2, 2), (4, 4, 3)])
