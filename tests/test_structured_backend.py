@@ -134,12 +134,13 @@ def test_closed_form_slack_elimination_equals_the_dense_schur_complement(rng):
     [tr(T F_i T F_j)] (NumPy solve), against the reduced form tr(D F~_i D F~_j) of
     lmi.backends.slack_elimination (block-diagonal D, off-diagonal block F_12 + K F_22)."""
     from lmi.backends import slack_elimination as se
+    from lmi.backends.sparse_clarabel import svec_pattern
 
     p, q = 3, 2
     d = p + q
     M = rng.standard_normal((d, d))
     T = M @ M.T + 0.1 * np.eye(d)
-    row, col, w = se.svec_pattern(d)
+    row, col, w = svec_pattern(d)
     basis = []
     for j in range(row.size):  # the svec basis of symmetric d x d matrices
         F = np.zeros((d, d))
@@ -163,7 +164,7 @@ def test_closed_form_slack_elimination_equals_the_dense_schur_complement(rng):
     # the closed-form inverse of the slack block: H_ss^{-1} r
     r = rng.standard_normal(int(slack.sum()))
     Y = np.zeros((p, p))
-    pr, pc, pw = se.svec_pattern(p)
+    pr, pc, pw = svec_pattern(p)
     Y[pr, pc] = Y[pc, pr] = r * pw
     X = red.T11inv[0] @ Y @ red.T11inv[0]
     np.testing.assert_allclose(X[pr, pc] / pw, np.linalg.solve(Hss, r), rtol=1e-10)

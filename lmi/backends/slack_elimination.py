@@ -56,21 +56,14 @@ products per right-hand side.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["svec_pattern", "Reduction", "reduction", "SlackCones", "slack_cones"]
+from lmi.backends.sparse_clarabel import svec_pattern
 
-
-def svec_pattern(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(row, col, weight) of the scaled svec of a d x d symmetric matrix: the upper triangle
-    column by column, off-diagonal entries times sqrt 2 (weight 1/sqrt 2 back to the matrix)."""
-    col = np.repeat(np.arange(d), np.arange(1, d + 1))
-    row = np.concatenate([np.arange(k + 1) for k in range(d)])
-    return row, col, np.where(row == col, 1.0, 1.0 / math.sqrt(2.0))
+__all__ = ["Reduction", "reduction", "SlackCones", "slack_cones"]
 
 
 def _smat(v: np.ndarray, pattern, d: int) -> np.ndarray:

@@ -54,6 +54,19 @@ def _triangle(d: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
+@functools.lru_cache(maxsize=128)
+def svec_pattern(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col, weight) of the scaled svec of a d x d symmetric matrix, the order of a PSD
+    cone's rows in the conic form: the upper triangle column by column, off-diagonal entries
+    stored times sqrt 2 (``weight`` = 1/sqrt 2 takes them back to the matrix).  Cached and
+    read-only."""
+    rows, cols = _triangle(d)
+    weight = np.where(rows == cols, 1.0, 1.0 / _SQRT2)
+    for a in (rows, cols, weight):
+        a.setflags(write=False)
+    return rows, cols, weight
+
+
 def _tri_index(r: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Position of (r, c), r <= c, in the column-by-column upper triangle."""
     return c * (c + 1) // 2 + r
@@ -176,8 +189,8 @@ class ConicForm:
             if not is_psd:
                 out.append(z[first : first + 1].reshape(1, 1).copy())
                 continue
-            r, c = _triangle(d)
-            s = z[first : first + r.size] / np.where(r == c, 1.0, _SQRT2)
+            r, c, w = svec_pattern(d)
+            s = z[first : first + r.size] * w
             M = np.zeros((d, d))
             M[r, c] = s
             M[c, r] = s

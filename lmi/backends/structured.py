@@ -102,12 +102,10 @@ from threadpoolctl import threadpool_limits
 
 from lmi.backends.block_cholesky import BlockCholesky, BlockOrdering, block_ordering, elimination_cost
 from lmi.backends import slack_elimination
-from lmi.backends.sparse_clarabel import ConicForm, ConicRun, _scalar_map
+from lmi.backends.sparse_clarabel import ConicForm, ConicRun, _scalar_map, svec_pattern
 from lmi.problem import SDP, Variable
 
 __all__ = ["available", "StructuredPlan", "plan_sdp", "solve_structured", "DEFAULT_OPTIONS"]
-
-_SQRT2 = math.sqrt(2.0)
 
 #: Flop-equivalents per gathered entry of the term method (elementwise NumPy work against
 #: BLAS-3 flops; calibrated on the robust rotor LMI).
@@ -279,13 +277,6 @@ class StructuredPlan:
         }
 
 
-def _upper_triangle(d: int) -> tuple[np.ndarray, np.ndarray]:
-    """(row, col) of the upper triangle, column by column (the order of a symmetric variable's scalars)."""
-    cols = np.repeat(np.arange(d), np.arange(1, d + 1))
-    rows = np.concatenate([np.arange(k + 1) for k in range(d)])
-    return rows, cols
-
-
 def _block_terms(expr, rows: slice, cols: slice, diagonal: bool, node_of: dict, start_of: dict) -> list[_Term]:
     """The terms of ``expr`` placed at ``rows`` x ``cols`` of an LMI: on a diagonal block
     (``diagonal``) with half coefficients (the term plus its transpose make the block),
@@ -300,7 +291,7 @@ def _block_terms(expr, rows: slice, cols: slice, diagonal: bool, node_of: dict, 
         if v.symmetric and diagonal and L.shape == R.T.shape and np.array_equal(L, R.T):
             # A congruence L V L^T: the (b, a) entry adds the transpose of the (a, b)
             # entry's term, so one entry per scalar, weight 2 off the diagonal.
-            a, b = _upper_triangle(r)
+            a, b, _ = svec_pattern(r)  # the order of a symmetric variable's scalars
             pi = sp.csc_matrix((np.where(a == b, 1.0, 2.0), (a + r * b, np.arange(a.size))), shape=(r * c, v.size))
         elif v.symmetric or t.transpose:
             pi = sp.csc_matrix((np.ones(r * c), (np.arange(r * c), _scalar_map(t))), shape=(r * c, v.size))
@@ -573,11 +564,10 @@ def _row_map(form: ConicForm) -> tuple[np.ndarray, np.ndarray, dict]:
             l_next += d
             row += d
             continue
-        cols = np.repeat(np.arange(d), np.arange(1, d + 1))
-        rws = np.concatenate([np.arange(c + 1) for c in range(d)])
+        rws, cols, weight = svec_pattern(d)
         t = rws.size
         new[row : row + t] = s_next + cols + rws * d  # entry (cols, rws) of the lower triangle
-        factor[row : row + t] = np.where(rws == cols, 1.0, 1.0 / _SQRT2)
+        factor[row : row + t] = weight
         dims["s"].append(int(d))
         s_next += d * d
         row += t
@@ -790,10 +780,9 @@ def idle_cores() -> int:
     other work loads it less than three quarters: the load average of work that has just
     ended decays over a minute or two).
 
-    Other work is the 1-minute load average less this process's own share of it: the load
-    average is an exponential average over a minute, so a process that has run for t
-    seconds at a mean of :math:`\rho` busy cores adds about :math:`\rho(1 - e^{-t/60})`
-    (its threads would otherwise count against themselves and switch themselves off).
+    Other work is the 1-minute load average less this process's own share of it
+    (:func:`_own_load`; its threads would otherwise count against themselves and switch
+    themselves off).
     """
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     try:
@@ -1052,10 +1041,9 @@ def _prepare(form: ConicForm, plan: StructuredPlan) -> _Data:
     for group in plan.cone_groups:
         for c in group.cones if group.dense else ():
             first, d = psd_rows[c]
-            q = np.repeat(np.arange(d), np.arange(1, d + 1))
-            r = np.concatenate([np.arange(k + 1) for k in range(d)])
-            block, runs = _cone_columns(Acsr[first : first + r.size], where, within)
-            columns[c] = (block, runs, (r, q, np.where(r == q, 1.0, 1.0 / _SQRT2)))
+            pattern = svec_pattern(d)
+            block, runs = _cone_columns(Acsr[first : first + pattern[0].size], where, within)
+            columns[c] = (block, runs, pattern)
     slacks = []
     for group in plan.cone_groups:
         if group.elimination is not None:
