@@ -191,6 +191,7 @@ def _method_help() -> str:
 def _build_parser() -> _Parser:
     from plants import BUILTIN
     from studio.commands.design import METHODS
+    from studio.workflows.bo105.config import BLADES, VALIDATION_AERO, WorkflowConfig
 
     plant_help = f"built-in name ({', '.join(BUILTIN)}), plant file (.npz/.json), or module:function"
     parser = _Parser(prog="pstudio", description="Periodic Studio: analysis and design of periodic linear systems.")
@@ -293,9 +294,9 @@ def _build_parser() -> _Parser:
     p = command("bo105", _cmd_bo105, help="the Bo105 individual-blade-control workflow (Brillante et al. 2016)")
     p.add_argument("--quick", action="store_true", help="short records (a quick run; the numbers are indicative only)")
     p.add_argument("--out", default="bo105", metavar="DIR", help="report section, figures and results.json (default: bo105)")
-    p.add_argument("--validation-aero", choices=["validation", "wake"], default="validation",
+    p.add_argument("--validation-aero", choices=VALIDATION_AERO, default=WorkflowConfig.validation_aero,
                    help="validation aerodynamics: Pitt-Peters dynamic inflow (default) or with the prescribed tip-vortex wake")
-    p.add_argument("--blade", choices=["table-1", "six-per-rev"], default="six-per-rev",
+    p.add_argument("--blade", choices=BLADES, default=WorkflowConfig.blade,
                    help="blade: the modes up to 6/rev with a pitch link (default) or Table 1's 2 flap/1 lag/1 torsion modes")
     as_json(p)
 

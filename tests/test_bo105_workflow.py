@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from periodic import DiscretePeriodicSystem
+from periodic.errors import InvalidArgumentError
 from periodic.identification.subspace import validate
 from plants import bo105
 from studio.workflows.bo105 import closed_loop as cl
@@ -70,7 +71,7 @@ def test_per_measurement_disturbance_filters_and_normalized_weights(rng):
     G = DiscretePeriodicSystem(0.4 * rng.standard_normal((N, n, n)), rng.standard_normal((N, n, 1)),
                                rng.standard_normal((N, 6, n)))
     coef = rng.standard_normal((2, 6)) + 1j * rng.standard_normal((2, 6))
-    gp = bm.generalized_plant(G, coef, bm.PlantWeights(perf_weights=(1.0, 0.5)))
+    gp = bm.generalized_plant(G, coef, bm.PlantWeights(perf_weights=(1.0, 0.5), disturbance="per-measurement"))
     S, nd = gp.system, 24
     assert S.n_states == n + nd + 4 and S.n_inputs == nd + 6 + 1
     Ad = S.A[:, n : n + nd, n : n + nd]
@@ -92,6 +93,37 @@ def test_per_measurement_disturbance_filters_and_normalized_weights(rng):
     assert old.system.n_states == n + 4 + 4
     assert np.all(old.system.C[:, -6:, n : n + 4] != 0.0)
     np.testing.assert_array_equal(np.diag(old.system.C[0, :4, n + 4 :]), np.ones(4))
+
+
+def test_mixed_disturbance_has_the_stated_correlation_between_sensors(rng):
+    """The default W_dist ("mixed", coherence rho): at every phase k the stationary covariance of the
+    disturbance is, in closed form, E[d_i d_l] = rho Re(c_i conj(c_l)) for i != l and |c_i|^2 for i = l
+    (unit-variance cosine/sine states), harmonic by harmonic; 28 filters with distinct poles."""
+    N, n, rho = 28, 3, 0.7
+    G = DiscretePeriodicSystem(0.4 * rng.standard_normal((N, n, n)), rng.standard_normal((N, n, 1)),
+                               rng.standard_normal((N, 6, n)))
+    coef = rng.standard_normal((2, 6)) + 1j * rng.standard_normal((2, 6))
+    w = bm.PlantWeights(coherence=rho)
+    assert w.disturbance == "mixed"
+    gp = bm.generalized_plant(G, coef, w)
+    S, nd = gp.system, 28
+    assert S.n_states == n + nd + 4 and S.n_inputs == nd + 6 + 1
+    Ad = S.A[0, n : n + nd, n : n + nd]
+    np.testing.assert_array_equal(Ad, np.diag(np.diag(Ad)))
+    np.testing.assert_allclose(S.B[0, n : n + nd, :nd], np.diag(np.sqrt(1 - np.diag(Ad) ** 2)), rtol=1e-14)
+    assert np.min(np.diff(np.sort(np.diag(Ad)))) > 9e-5  # distinct: every multiplier of the weights is simple
+    Cd = S.C[:, -6:, n : n + nd] * gp.y_scale[None, :, None]  # physical units
+    # shared filters: columns 0-3 (3/rev, 4/rev); per-measurement ones: 4 + 2 (6 j + i)
+    for j in range(2):
+        cols = np.r_[2 * j, 2 * j + 1, 4 + 12 * j + np.arange(12)]
+        cov = np.einsum("kia,kla->kil", Cd[:, :, cols], Cd[:, :, cols])
+        want = rho * np.real(coef[j][:, None] * np.conj(coef[j])[None, :])
+        np.fill_diagonal(want, np.abs(coef[j]) ** 2)
+        np.testing.assert_allclose(cov, np.broadcast_to(want, cov.shape), rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    with pytest.raises(InvalidArgumentError, match="coherence"):
+        bm.PlantWeights(coherence=1.0)
+    with pytest.raises(InvalidArgumentError, match="disturbance"):
+        bm.PlantWeights(disturbance="white")
 
 
 def test_blade_phase_is_the_quarter_period_shift(rng):

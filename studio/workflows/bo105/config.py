@@ -18,6 +18,8 @@ __all__ = ["BLADES", "VALIDATION_AERO", "WorkflowConfig", "check_blade", "check_
 
 #: The aerodynamic models of :mod:`plants.bo105` the workflow can validate on.
 VALIDATION_AERO = ("validation", "wake")
+#: Pole of the POF's disturbance filters (:attr:`WorkflowConfig.pof_weights`).
+POF_R_DIST = 0.998
 #: The blades of :mod:`plants.bo105`: the one with the modes up to 6/rev (the workflow's default) and Table 1's four-mode blade.
 BLADES = ("six-per-rev", "table-1")
 
@@ -72,9 +74,10 @@ class WorkflowConfig:
     R_grid : tuple of float
         Control weights R (V^-2) the H2 design is tuned over
         (:func:`studio.workflows.bo105.designs.tune`, on the exact linearizations).  The six-per-rev
-        blade's H2 loops at R <= 1e-4 are unstable through its 12/rev second torsion mode
-        (measured rho 3.42, 2.04, 1.29 at R = 1e-5, 3e-5, 1e-4; 0.994 at 3e-4, 0.933 at 1e-3);
-        Table 1's blade keeps 3e-4 (worst reduction 31 %, against 30 % at 1e-4).
+        blade's H2 loops at smaller R are unstable through its 12/rev second torsion mode: with
+        the default weights rho 1.54 / 1.46 at R = 1e-4 and 1.12 / 1.11 at 3e-4 (design /
+        validation exact loop), 0.933 / 0.937 at 1e-3 (with the per-measurement filters alone,
+        r_dist 0.98: 3.42, 2.04, 1.29, 0.994, 0.933 at R = 1e-5, 3e-5, 1e-4, 3e-4, 1e-3).
     R_pof_grid : tuple of float
         The same for the static output feedback (tried in this order, each started from the
         previous gain); the LMI design uses the R kept for it.
@@ -91,11 +94,20 @@ class WorkflowConfig:
         interact through the inflow, so no order fits the held-out blade to 1 % and the order
         with the best band-passed held-out fit is kept (six-per-rev blade: order 10, 9.9 %
         raw, 4.6 % band-passed; fixed orders 8 and 14 give 5.4 % band-passed).
-    weights : PlantWeights
-        Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`).
+    weights, pof_weights : PlantWeights
+        Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`) of the
+        H2 design, and of the POF and LMI designs (Brillante et al. 2016 hand-tune a separate
+        W_perf for the POF, Fig. 3.6).  Both default to the mixed disturbance model (a shared
+        and a per-measurement part, correlation 0.8 between the sensors); the disturbance pole
+        is 0.99 for the H2 and 0.998 (narrower-band filters) for the POF.  Measured on the
+        six-per-rev blade (exact linearizations, F_Z/M_X/M_Y reductions, design; validation):
+        POF 42/36/36; 39/43/44 % at r_dist 0.98, 46/40/40; 42/45/46 % at 0.99, 49/42/43;
+        44/46/48 % at 0.995, 51/44/45; 45/47/49 % at 0.998; H2 (R = 1e-3) 61/55/56; 41/56/55 %
+        at 0.98, 68/63/64; 46/60/59 % at 0.99, and rho 0.958 / 0.969 (not admissible) at 0.995.
     lmi : bool
         Whether the multi-model LMI design is run.  Off by default: with the per-measurement
-        disturbance filters (24 disturbance inputs in every LMI block) one truncated SDP step
+        disturbance filters (24 disturbance inputs in every LMI block; 28 with the default mixed
+        model) one truncated SDP step
         took 204 s on this machine (Clarabel), more than the rest of the workflow's designs
         together.  The exact step on the full 62/64-state plants (Table 1's blade) (``lmi_step``) measured 35 s and
         0.25 GB per step (``benchmarks/lmi_sof.py``; 118-131 s wall on the shared, loaded
@@ -140,13 +152,14 @@ class WorkflowConfig:
     check_step: bool = True
     fade_in: int = 2
     seed: int = 2016
-    R_grid: tuple = (1e-4, 3e-4, 1e-3)
+    R_grid: tuple = (1e-3, 3e-3)
     R_pof_grid: tuple = (1e-4, 1e-6)
     robust_margin: float = 0.95
     voltage_limit: float = 80.0
     pof_max_iter: int = 500
     validation_order: int | None = None
     weights: bm.PlantWeights = field(default_factory=bm.PlantWeights)
+    pof_weights: bm.PlantWeights = field(default_factory=lambda: bm.PlantWeights(r_dist=POF_R_DIST))
     lmi: bool = False
     lmi_step: str = "exact"
     lmi_order: int = 10

@@ -11,7 +11,7 @@ Three designs on the generalized plant of Brillante et al. 2016, eq. 3.8 (N = 28
   papers for the first R of its grid, R tuned;
 * :func:`design_lmi` -- one constant static gain with a worst-case H2 cost over the design- and
   the validation-level generalized plant, by convex--concave LMI steps started at the POF gain
-  (what the Riccati methods cannot give), at the POF design's R.
+  (what the Riccati methods cannot give), at the POF design's R and weights.
 
 Tuning of R on the exact linearizations (:func:`tune`).  The designs are computed on the
 identified model; whether a design is acceptable is judged on the **exact** linearization of
@@ -149,7 +149,7 @@ def _pof_designer(bandpassed, trim_result, config: WorkflowConfig, log=None):
     last = {"F": None}
 
     def design(R):
-        gp = plant_step(bandpassed, trim_result, replace(config.weights, control_weight=R))
+        gp = plant_step(bandpassed, trim_result, replace(config.pof_weights, control_weight=R))
         start = None if last["F"] is None else last["F"][0]
         res = periodic_output_feedback(gp.system, constant=True, max_iter=config.pof_max_iter, initial=start)
         last["F"] = res.controller["F"]
@@ -196,8 +196,10 @@ def design_h2(bandpassed, trim_result, config: WorkflowConfig, validation_model=
 def design_pof(bandpassed, trim_result, config: WorkflowConfig, validation_model=None, log=None, exact_models=None):
     """Constant 1x6 periodic output feedback (Varga & Pieters 1998) with R tuned over ``config.R_pof_grid``.
 
-    The first R starts from the zero gain (as in the papers), each further R from the gain of
-    the previous one.  Parameters and returns as in :func:`design_h2`.
+    The generalized plant has the POF's own weights, ``config.pof_weights`` (Brillante et al.
+    2016 hand-tune the POF's W_perf separately, Fig. 3.6).  The first R starts from the zero
+    gain (as in the papers), each further R from the gain of the previous one.  Parameters
+    and returns as in :func:`design_h2`.
     """
     designer = _pof_designer(bandpassed, trim_result, config, log)
     if exact_models is None:

@@ -56,25 +56,36 @@ controller implementation and of the design model.
 
 Generalized plant (Brillante et al. 2016, eq. 3.8, Fig. 3.3)
 ----------------------------------------------
-States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
+States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent; 28 mixed), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
 
 * ``G`` -- the band-passed blade model, voltage -> the six band-passed measurements;
 * ``W_dist`` -- the baseline 3/rev and 4/rev content of every measurement as an output
-  disturbance, one shaping filter per measurement (Brillante et al. 2016, Fig. 3.4: each
-  measurement's baseline shaped by its own filter, peaks at 3/rev and 4/rev): per
-  measurement i and harmonic h an independent random complex amplitude :math:`a_{h,i}` (two
-  states, the cosine and sine coefficients, first-order Gauss-Markov) and
-  :math:`d_{i,k} = \operatorname{Re}(c_{h,i}\,a_{h,i}\,e^{2\pi i h k/N})` with :math:`c_{h,i}`
-  the baseline harmonic of measurement i of the model the plant is built for (its own
-  baseline: design or validation); each coefficient has unit stationary variance, so the mean
-  square of :math:`d_i` at harmonic h is :math:`|c_{h,i}|^2` (twice the baseline sinusoid's
-  :math:`|c_{h,i}|^2/2`) at every phase k.  The 24 filter states have
-  distinct poles (``r_dist`` lowered by ``CHANNEL_SPLIT`` per filter and by ``POLE_SPLIT``
-  between cosine and sine), so every multiplier of the weights is simple.  Because the
-  amplitudes are independent, the estimator and the gains are not locked to one sensor-to-
-  sensor phase pattern.  ``disturbance="coherent"`` is the model used before: one amplitude
-  per harmonic shared by all six measurements (4 states), which encodes the design
-  baseline's relative phases between the sensors;
+  disturbance.  Default (``disturbance="mixed"``): per harmonic h one random complex amplitude
+  :math:`a_h` shared by the six measurements plus, per measurement i, an independent one
+  :math:`b_{h,i}` (each two states, the cosine and sine coefficients, first-order
+  Gauss-Markov with pole ``r_dist``, unit stationary variance), and
+  :math:`d_{i,k} = \operatorname{Re}(c_{h,i}(\sqrt{\rho}\,a_h + \sqrt{1-\rho}\,b_{h,i})
+  e^{2\pi i h k/N})` with :math:`c_{h,i}` the baseline harmonic of measurement i of the
+  model the plant is built for (its own baseline: design or validation).  The mean square of
+  :math:`d_i` at harmonic h is :math:`|c_{h,i}|^2` (twice the baseline sinusoid's
+  :math:`|c_{h,i}|^2/2`) at every phase k, and two sensors' disturbances have correlation
+  ``coherence`` :math:`= \rho`: the baseline pattern, known only up to an independent part.
+  The per-measurement part is Brillante et al.'s (2016, Fig. 3.4) shaping filter per
+  measurement (each measurement's baseline shaped by its own filter, peaks at 3/rev and
+  4/rev); ``disturbance="per-measurement"`` keeps only it (:math:`\rho = 0`, 24 states),
+  ``disturbance="coherent"`` only the shared part (:math:`\rho = 1`, 4 states; the model
+  used before issue 12, which locks the estimator and the gains to the design baseline's
+  sensor-to-sensor phase pattern).  The 28 (24) filter states have distinct poles
+  (``r_dist`` lowered by ``CHANNEL_SPLIT`` per filter and by ``POLE_SPLIT`` between cosine
+  and sine), so every multiplier of the weights is simple.  Why both parts: a constant
+  static gain can only combine the sensors, so it needs their correlation, but it must not
+  be locked to the design pattern.  On the six-per-rev blade (exact linearizations,
+  R = 1e-4, r_dist 0.98) the POF gain designed with the independent filters alone reaches
+  35/18/19 % (F_Z/M_X/M_Y, design model), with the coherent model 65/43/45 % but it raises
+  the validation model's F_Z by 29 %; with :math:`\rho` = 0.5 / 0.8 / 0.95 it reaches
+  43/33/34, 42/36/36 and 42/37/38 % on the design and 34/40/41, 39/43/44 and 38/42/43 % on
+  the validation model.  The H2 compensator (R = 1e-3) gains too: 53/54/55 % and 31/51/49 %
+  with the independent filters, 61/55/56 % and 41/56/55 % with :math:`\rho` = 0.8;
 * sensor noise -- white, 0.1 (N or m/s^2) on every measurement (Brillante et al. 2016, Sec. 3.1);
 * ``W_perf`` -- the 3/rev and 4/rev harmonics of the root shear :math:`F_z` (model response +
   disturbance, i.e. what the blade really feels): its cosine and sine coefficients,
@@ -108,7 +119,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from periodic import DiscretePeriodicSystem
-from periodic.errors import NumericalError
+from periodic.errors import InvalidArgumentError, NumericalError
 from periodic.identification.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients
 from periodic.identification.subspace import IdentificationResult, identify
 
@@ -142,8 +153,8 @@ MEASUREMENTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5")
 HARMONICS = (3, 4)
 VOLT_SCALE = 10.0
 POLE_SPLIT = 0.004
-CHANNEL_SPLIT = 0.0003  # pole step between the per-measurement filters (12 x 0.0003 < POLE_SPLIT)
-DISTURBANCE_MODELS = ("per-measurement", "coherent")
+CHANNEL_SPLIT = 0.0003  # pole step between the disturbance filters (14 x 0.0003 < POLE_SPLIT)
+DISTURBANCE_MODELS = ("per-measurement", "coherent", "mixed")
 
 
 def sensor_filter(period: int = CONTROL_STEPS) -> HarmonicBandpass:
@@ -195,10 +206,14 @@ def choose_order(singular_values, max_order: int, floor: float = 1e-7) -> int:
     i <= ``max_order`` maximizing :math:`\bar\sigma_i/\bar\sigma_{i+1}`, among values above
     ``floor`` (the numerical noise level of noise-free data).
     """
+    return int(np.argmax(_gap_ratios(singular_values, max_order, floor))) + 1
+
+
+def _gap_ratios(singular_values, max_order: int, floor: float) -> list[float]:
+    r""":math:`\bar\sigma_i/\bar\sigma_{i+1}` for i = 1 .. min(max_order, count - 1); 0 where :math:`\bar\sigma_i` <= floor."""
     mean = mean_singular_values(singular_values)
     top = min(max_order, mean.size - 1)
-    ratios = [mean[i - 1] / max(mean[i], 1e-300) if mean[i - 1] > floor else 0.0 for i in range(1, top + 1)]
-    return int(np.argmax(ratios)) + 1
+    return [mean[i - 1] / max(mean[i], 1e-300) if mean[i - 1] > floor else 0.0 for i in range(1, top + 1)]
 
 
 def gap_orders(singular_values, max_order: int, ratio: float = 3.0, floor: float = 1e-7) -> list[int]:
@@ -207,9 +222,7 @@ def gap_orders(singular_values, max_order: int, ratio: float = 3.0, floor: float
     :math:`\bar\sigma` as in :func:`choose_order`; ascending; values below ``floor`` are not
     gaps.  Empty when there is no clear gap.
     """
-    mean = mean_singular_values(singular_values)
-    top = min(max_order, mean.size - 1)
-    return [i for i in range(1, top + 1) if mean[i - 1] > floor and mean[i - 1] >= ratio * mean[i]]
+    return [i for i, r in enumerate(_gap_ratios(singular_values, max_order, floor), start=1) if r >= ratio]
 
 
 @dataclass(frozen=True)
@@ -335,27 +348,43 @@ class PlantWeights:
         Weights of the 3/rev and 4/rev F_z coefficients: relative weights on the normalized
         coefficients (``normalized=True``) or N^-1 (``normalized=False``).
     r_dist, r_perf : float
-        Pole of the disturbance filters and forgetting factor of the performance weight.
+        Pole of the disturbance filters (their bandwidth around 3/rev and 4/rev: the closer to
+        1, the more nearly periodic the modelled baseline) and forgetting factor of the
+        performance weight.
     noise : float
         Sensor noise (N or m/s^2) on every measurement.
-    disturbance : {"per-measurement", "coherent"}
-        One shaping filter per measurement (default) or one amplitude per harmonic shared by
-        all measurements (the model before issue 12).
+    disturbance : {"mixed", "per-measurement", "coherent"}
+        The sum of a shared and a per-measurement part (default; module docstring), one
+        shaping filter per measurement only, or one amplitude per harmonic shared by all
+        measurements only (the model before issue 12).
     normalized : bool
         Divide each performance coefficient by its baseline amplitude.
+    coherence : float
+        With ``disturbance="mixed"``: the correlation :math:`\rho`, 0 < rho < 1, between the
+        measurements' disturbance amplitudes (the share of the mean square in the shared part).
+
+    Raises
+    ------
+    periodic.errors.InvalidArgumentError
+        If ``disturbance`` is not one of the models or ``coherence`` is not in (0, 1).
     """
 
     control_weight: float = 1e-3  # R, V^-2
     perf_weights: tuple = (1.0, 1.0)
-    r_dist: float = 0.98
+    r_dist: float = 0.99
     r_perf: float = 0.95
     noise: float = 0.1
-    disturbance: str = "per-measurement"
+    disturbance: str = "mixed"
     normalized: bool = True
+    coherence: float = 0.8
 
     def __post_init__(self):
         if self.disturbance not in DISTURBANCE_MODELS:
-            raise ValueError(f"disturbance must be one of {DISTURBANCE_MODELS}, got {self.disturbance!r}")
+            raise InvalidArgumentError("disturbance", f"must be one of {', '.join(DISTURBANCE_MODELS)}, "
+                                                      f"got {self.disturbance!r}")
+        c = self.coherence
+        if not isinstance(c, (int, float, np.floating)) or isinstance(c, bool) or not 0.0 < c < 1.0:
+            raise InvalidArgumentError("coherence", f"must be a number strictly between 0 and 1, got {c!r}")
 
 
 @dataclass(frozen=True)
@@ -390,26 +419,26 @@ def baseline_harmonics(trim_result) -> np.ndarray:
 
 
 def _disturbance_filters(cs: np.ndarray, weights: PlantWeights, N: int):
-    """Poles (nd,) and output map Cd (N, 6, nd) of W_dist in scaled units (module docstring)."""
+    """Poles (nd,) and output map Cd (N, 6, nd) of W_dist in scaled units (module docstring).
+
+    Blocks ``(harmonic index, harmonic, measurement or None for the shared one, scale)``,
+    CHANNEL_SPLIT apart so that every pole is distinct (14 x 0.0003 < POLE_SPLIT); the
+    coherent model keeps the poles of the model before issue 12 (both harmonics at r_dist).
+    """
     p = cs.shape[1]
     k = np.arange(N)
-    if weights.disturbance == "coherent":
-        blocks = [(j, h, None) for j, h in enumerate(HARMONICS)]
-    else:
-        blocks = [(j, h, i) for j, h in enumerate(HARMONICS) for i in range(p)]
-    nd = 2 * len(blocks)
+    rho = {"coherent": 1.0, "per-measurement": 0.0, "mixed": weights.coherence}[weights.disturbance]
+    shared = [(j, h, None, np.sqrt(rho)) for j, h in enumerate(HARMONICS)] if rho > 0.0 else []
+    own = [(j, h, i, np.sqrt(1.0 - rho)) for j, h in enumerate(HARMONICS) for i in range(p)] if rho < 1.0 else []
+    nd = 2 * (len(shared) + len(own))
     rd = np.empty(nd)
     Cd = np.zeros((N, p, nd))
-    for q, (j, h, i) in enumerate(blocks):
+    for q, (j, h, i, scale) in enumerate(shared + own):
         split = 0.0 if weights.disturbance == "coherent" else CHANNEL_SPLIT * q
         rd[2 * q], rd[2 * q + 1] = weights.r_dist - split, weights.r_dist - split - POLE_SPLIT
-        rot = np.exp(2j * np.pi * h * k / N)
-        if i is None:
-            e = rot[:, None] * cs[j][None, :]
-            Cd[:, :, 2 * q], Cd[:, :, 2 * q + 1] = e.real, -e.imag
-        else:
-            e = rot * cs[j, i]
-            Cd[:, i, 2 * q], Cd[:, i, 2 * q + 1] = e.real, -e.imag
+        pattern = cs[j] if i is None else np.where(np.arange(p) == i, cs[j], 0.0)
+        e = scale * np.exp(2j * np.pi * h * k / N)[:, None] * pattern[None, :]
+        Cd[:, :, 2 * q], Cd[:, :, 2 * q + 1] = e.real, -e.imag
     return rd, Cd
 
 
@@ -429,7 +458,7 @@ def generalized_plant(G: DiscretePeriodicSystem, coefficients, weights: PlantWei
     Returns
     -------
     GeneralizedPlant
-        Inputs ``[w_d (24 or 4), w_n (6), u]``, outputs ``[z_p (4), z_u, y (6)]``.
+        Inputs ``[w_d (24, 4 or 28), w_n (6), u]``, outputs ``[z_p (4), z_u, y (6)]``.
     """
     coef = np.asarray(coefficients)
     N, n = G.period, G.n_states

@@ -212,7 +212,7 @@ def _design(Gf, Gfv, trims, config: WorkflowConfig, timings: dict, log, exact, c
         h2, tuning = design_h2(Gf, trim, config, Gfv, log, exact_models=exact)
     with _timed(timings, "POF design (incl. R tuning)", cpu):
         pof, pof_tuning = design_pof(Gf, trim, config, Gfv, log, exact_models=exact)
-    plant = plant_step(Gf, trim, replace(config.weights, control_weight=pof.control_weight))
+    plant = plant_step(Gf, trim, replace(config.pof_weights, control_weight=pof.control_weight))
     designs = [h2, pof]
     status = "not requested"
     if config.lmi:
