@@ -115,7 +115,7 @@ def bo105_plants():
     config = WorkflowConfig()
     baselines = baseline_step()
     ident, vident = _identify(baselines, config, None)
-    w = replace(config.weights, control_weight=config.R_pof_grid[0])
+    w = replace(config.pof_weights, control_weight=config.R_pof_grid[0])
     gp = plant_step(ident.bandpassed, baselines["design"].trim, w)
     vgp = plant_step(vident.bandpassed, baselines["validation"].trim, w)
     F0 = periodic_output_feedback(gp.system, constant=True, max_iter=config.pof_max_iter).controller["F"]

@@ -4,6 +4,7 @@ design certificates, the quick end-to-end run and the notebook."""
 from __future__ import annotations
 
 import io
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -112,8 +113,20 @@ def test_mixed_disturbance_has_the_stated_correlation_between_sensors(rng):
     np.testing.assert_array_equal(Ad, np.diag(np.diag(Ad)))
     np.testing.assert_allclose(S.B[0, n : n + nd, :nd], np.diag(np.sqrt(1 - np.diag(Ad) ** 2)), rtol=1e-14)
     assert np.min(np.diff(np.sort(np.diag(Ad)))) > 9e-5  # distinct: every multiplier of the weights is simple
+    assert np.max(np.diag(Ad)) == w.r_dist
+    np.testing.assert_allclose(np.min(np.diag(Ad)), w.r_dist - 13 * bm.CHANNEL_SPLIT - bm.POLE_SPLIT, rtol=1e-14)
     Cd = S.C[:, -6:, n : n + nd] * gp.y_scale[None, :, None]  # physical units
     # shared filters: columns 0-3 (3/rev, 4/rev); per-measurement ones: 4 + 2 (6 j + i)
+    # each block rotates at its own harmonic: cos - i sin column pair = scale c e^{2 pi i h k / N}
+    rot = np.exp(2j * np.pi * np.outer(np.arange(N), bm.HARMONICS) / N)
+    for j in range(2):
+        np.testing.assert_allclose(Cd[:, :, 2 * j] - 1j * Cd[:, :, 2 * j + 1],
+                                   np.sqrt(rho) * rot[:, j : j + 1] * coef[j][None, :], rtol=1e-12, atol=1e-12)
+        i = 4 - j  # one per-measurement block per harmonic
+        q = 2 + 6 * j + i
+        np.testing.assert_allclose(Cd[:, i, 2 * q] - 1j * Cd[:, i, 2 * q + 1],
+                                   np.sqrt(1 - rho) * rot[:, j] * coef[j, i], rtol=1e-12, atol=1e-12)
+        assert np.all(np.delete(Cd[:, :, 2 * q : 2 * q + 2], i, axis=1) == 0.0)
     for j in range(2):
         cols = np.r_[2 * j, 2 * j + 1, 4 + 12 * j + np.arange(12)]
         cov = np.einsum("kia,kla->kil", Cd[:, :, cols], Cd[:, :, cols])
@@ -189,11 +202,15 @@ def test_every_design_is_certified_on_the_identified_model(quick_run):
     pof = next(d for d in quick_run.designs if d.name == "POF")
     assert pof.controller.F.shape == (bm.CONTROL_STEPS, 1, 6)
     assert np.all(pof.controller.F == pof.controller.F[0])  # one constant 1x6 gain
-    # Changed with issue 12: quick mode no longer runs the multi-model LMI design (one convex step took ~200 s
-    # with the per-measurement disturbance filters; the 3-minute quick budget). The LMI design's certificates are
+    # Changed with issue 12: quick mode no longer runs the multi-model LMI design (one truncated convex step took
+    # ~200 s with the 24 per-measurement disturbance filters; the 3-minute quick budget). The LMI design's certificates are
     # checked in test_lmi_stage_uses_the_validation_baseline below and in the LMI tests of lmi/.
     assert quick_run.lmi_status == "not requested"
     assert {d.key for d in quick_run.designs} == {"h2", "pof"}
+    # the POF (and the LMI stage's) plant is built with the POF's own weights at the POF's R
+    cfg = quick_run.config
+    assert cfg.pof_weights != cfg.weights
+    assert quick_run.plant.weights == replace(cfg.pof_weights, control_weight=pof.control_weight)
 
 
 def test_every_stability_verdict_comes_from_the_exact_linearization(quick_run):

@@ -96,18 +96,19 @@ class WorkflowConfig:
         raw, 4.6 % band-passed; fixed orders 8 and 14 give 5.4 % band-passed).
     weights, pof_weights : PlantWeights
         Generalized-plant weights (:class:`studio.workflows.bo105.models.PlantWeights`) of the
-        H2 design, and of the POF and LMI designs (Brillante et al. 2016 hand-tune a separate
-        W_perf for the POF, Fig. 3.6).  Both default to the mixed disturbance model (a shared
-        and a per-measurement part, correlation 0.8 between the sensors); the disturbance pole
-        is 0.99 for the H2 and 0.998 (narrower-band filters) for the POF.  Measured on the
+        H2 design, and of the POF and LMI designs (Brillante et al. 2016 hand-tune the POF's
+        weighting separately, Fig. 3.6).  Both default to the mixed disturbance model (a shared
+        and a per-measurement part; the sensors' complex harmonic amplitudes have correlation
+        0.8); the largest disturbance pole is 0.99 for the H2 and 0.998 (narrower-band filters)
+        for the POF, all else equal.  Measured on the
         six-per-rev blade (exact linearizations, F_Z/M_X/M_Y reductions, design; validation):
         POF 42/36/36; 39/43/44 % at r_dist 0.98, 46/40/40; 42/45/46 % at 0.99, 49/42/43;
         44/46/48 % at 0.995, 51/44/45; 45/47/49 % at 0.998; H2 (R = 1e-3) 61/55/56; 41/56/55 %
         at 0.98, 68/63/64; 46/60/59 % at 0.99, and rho 0.958 / 0.969 (not admissible) at 0.995.
     lmi : bool
         Whether the multi-model LMI design is run.  Off by default: with the per-measurement
-        disturbance filters (24 disturbance inputs in every LMI block; 28 with the default mixed
-        model) one truncated SDP step
+        disturbance filters (24 disturbance inputs in every LMI block; the default mixed model has
+        28; the figures here were measured with 24) one truncated SDP step
         took 204 s on this machine (Clarabel), more than the rest of the workflow's designs
         together.  The exact step on the full 62/64-state plants (Table 1's blade) (``lmi_step``) measured 35 s and
         0.25 GB per step (``benchmarks/lmi_sof.py``; 118-131 s wall on the shared, loaded

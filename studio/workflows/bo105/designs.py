@@ -197,7 +197,8 @@ def design_pof(bandpassed, trim_result, config: WorkflowConfig, validation_model
     """Constant 1x6 periodic output feedback (Varga & Pieters 1998) with R tuned over ``config.R_pof_grid``.
 
     The generalized plant has the POF's own weights, ``config.pof_weights`` (Brillante et al.
-    2016 hand-tune the POF's W_perf separately, Fig. 3.6).  The first R starts from the zero
+    2016 hand-tune the POF's weighting separately from the H2's, Fig. 3.6; here the
+    disturbance filters are narrower).  The first R starts from the zero
     gain (as in the papers), each further R from the gain of the previous one.  Parameters
     and returns as in :func:`design_h2`.
     """
@@ -278,12 +279,12 @@ def design_lmi(
     (:func:`lmi.design.static_output_feedback.multimodel_static_output_feedback` through
     ``studio.methods.lmi_methods.run_lmi_design(..., "pof-lmi", {"constant": True, "vertices": [...]})``):
     each step minimizes the worst-case guaranteed H2 cost over the design-level and the
-    validation-level generalized plant (same partition, 42/44 states, N = 28, one control,
+    validation-level generalized plant (same partition, 74 states with the six-per-rev blade, N = 28, one control,
     six measurements), starting from ``start`` (the POF gain of :func:`design_pof`; computed
     here when None), or from the projection of the nominal optimal state feedback when the
     POF gain does not stabilize both plants.
 
-    Size: one step at 42-70 states posed as an SDP has 56 PSD blocks of size about 90-130
+    Size: one step at 42-74 states posed as an SDP has 56 PSD blocks of size about 90-130
     per plant, and Clarabel's KKT system holds a dense svec-by-svec block per PSD cone: such a
     step exhausted 22 GB here.  With ``config.lmi_step = "exact"`` (the default) each step is
     solved exactly on the **full** plants without an SDP (:mod:`lmi.design.sof_exact_step`:

@@ -56,7 +56,7 @@ controller implementation and of the design model.
 
 Generalized plant (Brillante et al. 2016, eq. 3.8, Fig. 3.3)
 ----------------------------------------------
-States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent; 28 mixed), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
+States ``[x_G, x_d, x_p]``; inputs ``[w_d (28 mixed, the default; 24 per-measurement; 4 coherent), w_n (6), u]``; outputs ``[z_p (4), z_u, y (6)]``:
 
 * ``G`` -- the band-passed blade model, voltage -> the six band-passed measurements;
 * ``W_dist`` -- the baseline 3/rev and 4/rev content of every measurement as an output
@@ -68,8 +68,9 @@ States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent; 28 mixed), w_n (6), u
   e^{2\pi i h k/N})` with :math:`c_{h,i}` the baseline harmonic of measurement i of the
   model the plant is built for (its own baseline: design or validation).  The mean square of
   :math:`d_i` at harmonic h is :math:`|c_{h,i}|^2` (twice the baseline sinusoid's
-  :math:`|c_{h,i}|^2/2`) at every phase k, and two sensors' disturbances have correlation
-  ``coherence`` :math:`= \rho`: the baseline pattern, known only up to an independent part.
+  :math:`|c_{h,i}|^2/2`) at every phase k, and two sensors' complex harmonic amplitudes have
+  correlation ``coherence`` :math:`= \rho` (their signals :math:`\rho\cos` of the baseline's
+  phase difference): the baseline pattern, known only up to an independent part.
   The per-measurement part is Brillante et al.'s (2016, Fig. 3.4) shaping filter per
   measurement (each measurement's baseline shaped by its own filter, peaks at 3/rev and
   4/rev); ``disturbance="per-measurement"`` keeps only it (:math:`\rho = 0`, 24 states),
@@ -77,7 +78,8 @@ States ``[x_G, x_d, x_p]``; inputs ``[w_d (24; 4 coherent; 28 mixed), w_n (6), u
   used before issue 12, which locks the estimator and the gains to the design baseline's
   sensor-to-sensor phase pattern).  The 28 (24) filter states have distinct poles
   (``r_dist`` lowered by ``CHANNEL_SPLIT`` per filter and by ``POLE_SPLIT`` between cosine
-  and sine), so every multiplier of the weights is simple.  Why both parts: a constant
+  and sine), so every multiplier of W_dist is simple (the coherent model keeps its old,
+  double poles).  Why both parts: a constant
   static gain can only combine the sensors, so it needs their correlation, but it must not
   be locked to the design pattern.  On the six-per-rev blade (exact linearizations,
   R = 1e-4, r_dist 0.98) the POF gain designed with the independent filters alone reaches
@@ -120,6 +122,7 @@ import numpy as np
 
 from periodic import DiscretePeriodicSystem
 from periodic.errors import InvalidArgumentError, NumericalError
+from periodic.validation import real_number
 from periodic.identification.excitation import HarmonicBandpass, filtered_noise, harmonic_coefficients
 from periodic.identification.subspace import IdentificationResult, identify
 
@@ -131,6 +134,7 @@ __all__ = [
     "MEASUREMENTS",
     "HARMONICS",
     "sensor_filter",
+    "disturbance_poles",
     "excitation",
     "perturbation_records",
     "mean_singular_values",
@@ -153,7 +157,7 @@ MEASUREMENTS = ("F_z", "a_1", "a_2", "a_3", "a_4", "a_5")
 HARMONICS = (3, 4)
 VOLT_SCALE = 10.0
 POLE_SPLIT = 0.004
-CHANNEL_SPLIT = 0.0003  # pole step between the disturbance filters (14 x 0.0003 < POLE_SPLIT)
+CHANNEL_SPLIT = 0.0003  # pole step between the 14 disturbance filters (13 x 0.0003 < POLE_SPLIT)
 DISTURBANCE_MODELS = ("per-measurement", "coherent", "mixed")
 
 
@@ -348,9 +352,9 @@ class PlantWeights:
         Weights of the 3/rev and 4/rev F_z coefficients: relative weights on the normalized
         coefficients (``normalized=True``) or N^-1 (``normalized=False``).
     r_dist, r_perf : float
-        Pole of the disturbance filters (their bandwidth around 3/rev and 4/rev: the closer to
-        1, the more nearly periodic the modelled baseline) and forgetting factor of the
-        performance weight.
+        Largest pole of the disturbance filters (the others are at most 0.0079 lower; their
+        bandwidth around 3/rev and 4/rev: the closer to 1, the more nearly periodic the
+        modelled baseline), and forgetting factor of the performance weight.
     noise : float
         Sensor noise (N or m/s^2) on every measurement.
     disturbance : {"mixed", "per-measurement", "coherent"}
@@ -361,12 +365,14 @@ class PlantWeights:
         Divide each performance coefficient by its baseline amplitude.
     coherence : float
         With ``disturbance="mixed"``: the correlation :math:`\rho`, 0 < rho < 1, between the
-        measurements' disturbance amplitudes (the share of the mean square in the shared part).
+        measurements' complex disturbance amplitudes (the share of the mean square in the
+        shared part); not used by the other models.
 
     Raises
     ------
     periodic.errors.InvalidArgumentError
-        If ``disturbance`` is not one of the models or ``coherence`` is not in (0, 1).
+        If ``disturbance`` is not one of the models, ``coherence`` is not in (0, 1) (mixed
+        model), or a pole (``r_dist`` minus the filters' spread, ``r_perf``) is not in (0, 1).
     """
 
     control_weight: float = 1e-3  # R, V^-2
@@ -382,9 +388,14 @@ class PlantWeights:
         if self.disturbance not in DISTURBANCE_MODELS:
             raise InvalidArgumentError("disturbance", f"must be one of {', '.join(DISTURBANCE_MODELS)}, "
                                                       f"got {self.disturbance!r}")
-        c = self.coherence
-        if not isinstance(c, (int, float, np.floating)) or isinstance(c, bool) or not 0.0 < c < 1.0:
-            raise InvalidArgumentError("coherence", f"must be a number strictly between 0 and 1, got {c!r}")
+        if self.disturbance == "mixed" and not 0.0 < real_number("coherence", self.coherence) < 1.0:
+            raise InvalidArgumentError("coherence", f"must be strictly between 0 and 1, got {self.coherence!r}")
+        spread = 13 * CHANNEL_SPLIT + POLE_SPLIT
+        if not (spread < real_number("r_dist", self.r_dist) < 1.0):
+            raise InvalidArgumentError("r_dist", f"must be in ({spread:g}, 1) (its filters reach r_dist - {spread:g}), "
+                                                 f"got {self.r_dist!r}")
+        if not (POLE_SPLIT < real_number("r_perf", self.r_perf) < 1.0):
+            raise InvalidArgumentError("r_perf", f"must be in ({POLE_SPLIT:g}, 1), got {self.r_perf!r}")
 
 
 @dataclass(frozen=True)
@@ -418,11 +429,16 @@ def baseline_harmonics(trim_result) -> np.ndarray:
     return harmonic_coefficients(base, CONTROL_STEPS, HARMONICS)
 
 
+def disturbance_poles(weights: PlantWeights) -> np.ndarray:
+    """The poles of W_dist with ``weights`` (one per state; module docstring), shape (nd,)."""
+    return _disturbance_filters(np.ones((len(HARMONICS), len(MEASUREMENTS))), weights, CONTROL_STEPS)[0]
+
+
 def _disturbance_filters(cs: np.ndarray, weights: PlantWeights, N: int):
     """Poles (nd,) and output map Cd (N, 6, nd) of W_dist in scaled units (module docstring).
 
     Blocks ``(harmonic index, harmonic, measurement or None for the shared one, scale)``,
-    CHANNEL_SPLIT apart so that every pole is distinct (14 x 0.0003 < POLE_SPLIT); the
+    CHANNEL_SPLIT apart so that every pole is distinct (13 x 0.0003 < POLE_SPLIT); the
     coherent model keeps the poles of the model before issue 12 (both harmonics at r_dist).
     """
     p = cs.shape[1]
@@ -458,7 +474,7 @@ def generalized_plant(G: DiscretePeriodicSystem, coefficients, weights: PlantWei
     Returns
     -------
     GeneralizedPlant
-        Inputs ``[w_d (24, 4 or 28), w_n (6), u]``, outputs ``[z_p (4), z_u, y (6)]``.
+        Inputs ``[w_d (28, 24 or 4), w_n (6), u]``, outputs ``[z_p (4), z_u, y (6)]``.
     """
     coef = np.asarray(coefficients)
     N, n = G.period, G.n_states

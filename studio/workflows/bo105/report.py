@@ -11,13 +11,13 @@ templates filled with :meth:`str.format`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
 
 from studio.workflows.bo105.divergence import MIN_REVOLUTIONS, NOT_TESTED
-from studio.workflows.bo105.models import CHANNEL_SPLIT, POLE_SPLIT
+from studio.workflows.bo105.models import disturbance_poles
 from studio.workflows.bo105.results import MODELS, Design, WorkflowResult
 
 __all__ = [
@@ -263,9 +263,9 @@ _W_DIST_NOTE = {
                         "tied to the design baseline's sensor-to-sensor phase pattern; to a constant static gain, the "
                         "independent accelerometer disturbances of that model are noise it cannot average out, and "
                         "the POF gain is {pof_gain} V per (N, m/s^2)."),
-    "mixed": ("W_dist here is the sum of a shared amplitude per harmonic (the design baseline's sensor-to-sensor "
+    "mixed": ("The POF's W_dist is the sum of a shared amplitude per harmonic (the design baseline's sensor-to-sensor "
               "pattern) and one independent shaping filter per measurement, correlation {coherence:g} between the "
-              "sensors: a constant static gain can combine the sensors only where their disturbances are correlated, "
+              "sensors' complex amplitudes: a constant static gain can combine the sensors only where their disturbances are correlated, "
               "and the independent part keeps the estimator and the gains from being locked to the design pattern "
               "(the measured trade-off is in the docstring of `studio.workflows.bo105.models`). The POF gain is "
               "{pof_gain} V per (N, m/s^2)."),
@@ -296,32 +296,37 @@ def _validation_aero(res: WorkflowResult) -> str:
     return res.baselines["validation"].trim.aero
 
 
-def _pole_range(w, nd: int) -> str:
-    """"r_dist down to the lowest pole" of W_dist's ``nd`` states (:func:`studio.workflows.bo105.models._disturbance_filters`)."""
-    return f"{w.r_dist} down to {w.r_dist - CHANNEL_SPLIT * (nd // 2 - 1) - POLE_SPLIT:.4f}"
-
-
-def _w_dist_text(res: WorkflowResult) -> str:
-    w = res.config.weights
-    nd = res.plant.system.n_states - res.plant.n_model - 4
+def _one_w_dist(w) -> str:
+    """W_dist of the weights ``w`` in words, with its state count and poles (:func:`studio.workflows.bo105.models.disturbance_poles`)."""
+    poles = disturbance_poles(w)
+    nd = poles.size
     if w.disturbance == "coherent":
         return (f"per harmonic (3, 4/rev) one random complex amplitude shared by all six measurements (2 states, "
                 f"pole {w.r_dist}) mapped with the baseline's harmonic coefficients (amplitudes and relative phases "
                 f"between the sensors), {nd} states")
+    span = f"{nd} states with distinct poles from {poles.max():g} down to {poles.min():.4f} (simple multipliers for the " \
+           f"Riccati solvers)"
     if w.disturbance == "mixed":
         return (f"per harmonic (3, 4/rev) one random complex amplitude shared by all six measurements (the "
                 f"baseline's pattern: amplitudes and relative phases between the sensors) plus one shaping filter per "
                 f"measurement (Brillante et al. 2016, Fig. 3.4: an independent amplitude scaled by that measurement's "
                 f"own baseline harmonic), mean squares {w.coherence:g} and {1 - w.coherence:.2g} of the baseline's, "
-                f"i.e. the sensors' disturbances have correlation {w.coherence:g}; {nd} states with distinct poles "
-                f"(simple multipliers for the Riccati solvers) from {_pole_range(w, nd)} in the H2 plant"
-                + ("" if res.config.pof_weights == w else
-                   f", from {_pole_range(res.config.pof_weights, nd)} in the POF's (its own weights, as the "
-                   f"paper's POF has its own W_perf, Fig. 3.6)"))
+                f"i.e. the sensors' complex harmonic amplitudes have correlation {w.coherence:g}; {span}")
     return (f"one shaping filter per measurement (Brillante et al. 2016, Fig. 3.4): per measurement and harmonic "
             f"(3, 4/rev) an independent random complex amplitude (2 states) scaled by that measurement's own "
-            f"baseline harmonic, {nd} states with distinct poles from {_pole_range(w, nd)} (simple multipliers for the "
-            f"Riccati solvers)")
+            f"baseline harmonic, {span}")
+
+
+def _w_dist_text(res: WorkflowResult) -> str:
+    """W_dist of the H2 design and, when its weights differ, of the POF and LMI designs."""
+    cfg = res.config
+    if cfg.pof_weights == cfg.weights:
+        return _one_w_dist(cfg.weights)
+    w = cfg.weights
+    same = ("" if replace(cfg.pof_weights, r_dist=w.r_dist, control_weight=w.control_weight) == w
+            else "; other weights differ too")
+    return (f"H2: {_one_w_dist(w)}. POF and LMI (their own weights, as the paper tunes the POF's weighting "
+            f"separately, Fig. 3.6): {_one_w_dist(cfg.pof_weights)}{same}")
 
 
 def _perf_text(res: WorkflowResult) -> str:
@@ -433,8 +438,8 @@ def designs_section(res: WorkflowResult) -> list[str]:
     lines += [_design_row(d) for d in res.designs]
     status = res.lmi_status
     if status == "not requested":
-        status += (" (off by default: with the per-measurement disturbance filters one truncated convex step took "
-                   "about 200 s here; `WorkflowConfig(lmi=True)` runs it)")
+        status += (" (off by default: it costs more than the other designs together, see `WorkflowConfig.lmi`; "
+                   "`WorkflowConfig(lmi=True)` runs it)")
     lines += _identified_disagreements(res)
     lines += ["", *_tuning_lines(res), f"LMI design: {status}."]
     return lines + _lmi_lines(res)
@@ -687,7 +692,8 @@ def _disturbance_lines(res: WorkflowResult) -> list[str]:
     coupling = "" if chk.inflow_coupling is None else _COUPLING.format(percent=100 * chk.inflow_coupling)
     pof = next((d for d in res.designs if d.name == "POF"), None)
     gain = "n/a" if pof is None else "[" + ", ".join(f"{g:.3g}" for g in np.asarray(pof.controller.F)[0, 0]) + "]"
-    note = _W_DIST_NOTE[res.config.weights.disturbance].format(pof_gain=gain, coherence=res.config.weights.coherence)
+    w = res.config.pof_weights  # the note explains the POF gain
+    note = _W_DIST_NOTE[w.disturbance].format(pof_gain=gain, coherence=w.coherence)
     auth_change = 100 * float(np.max(np.abs(np.asarray(auth_v) / np.asarray(auth) - 1)))
     text = _DISTURBANCE_EXPLANATION.format(ratio3=_times(ratio[0], ".2f"), shift3=shift[0],
                                            ratio4=_times(ratio[1], ".1f"), shift4=shift[1], auth_change=auth_change,

@@ -35,12 +35,13 @@ in order (:func:`run_workflow`), writes the report section (:func:`bo105_report_
    stability claim rests on it).
 3. **Generalized plant** (:func:`studio.workflows.bo105.models.generalized_plant`; Brillante et
    al. 2016, eq. 3.8, Fig. 3.3), N = 28: band-passed blade model (order + 28 states: 42 with
-   the six-per-rev blade, 34 with Table 1's), one shaping filter
-   per measurement built from that model's own baseline (W_dist, 24 states with distinct
-   poles; Brillante et al. 2016, Fig. 3.4), sensor noise 0.1 N / 0.1 m s^-2, performance W_perf
-   on the 3/rev and 4/rev coefficients of F_z normalized by their baseline amplitudes (4
-   states), control weight R: 70 states (62 with Table 1's blade; Brillante et al. 2016: 44 =
-   14 + 30 filter states).
+   the six-per-rev blade, 34 with Table 1's), W_dist built from that model's own baseline: a
+   shared amplitude per harmonic plus one shaping filter per measurement (28 states with
+   distinct poles; Brillante et al. 2016, Fig. 3.4), sensor noise 0.1 N / 0.1 m s^-2,
+   performance W_perf on the 3/rev and 4/rev coefficients of F_z normalized by their baseline
+   amplitudes (4 states), control weight R: 74 states (66 with Table 1's blade; Brillante et
+   al. 2016: 44 = 14 + 30 filter states).  The POF and LMI designs use their own weights
+   (``WorkflowConfig.pof_weights``: narrower disturbance filters).
    The validation-level plant is built the same way around the validation-level identified
    model with the validation baseline.
 4. **Exact linearization** (:func:`studio.workflows.bo105.verification.linearization_step`): the
