@@ -159,6 +159,8 @@ VOLT_SCALE = 10.0
 POLE_SPLIT = 0.004
 CHANNEL_SPLIT = 0.0003  # pole step between the 14 disturbance filters (13 x 0.0003 < POLE_SPLIT)
 DISTURBANCE_MODELS = ("per-measurement", "coherent", "mixed")
+#: How far below ``r_dist`` the lowest disturbance pole lies (the mixed model's 14 filters).
+POLE_SPREAD = (len(HARMONICS) * (1 + len(MEASUREMENTS)) - 1) * CHANNEL_SPLIT + POLE_SPLIT
 
 
 def sensor_filter(period: int = CONTROL_STEPS) -> HarmonicBandpass:
@@ -352,7 +354,7 @@ class PlantWeights:
         Weights of the 3/rev and 4/rev F_z coefficients: relative weights on the normalized
         coefficients (``normalized=True``) or N^-1 (``normalized=False``).
     r_dist, r_perf : float
-        Largest pole of the disturbance filters (the others are at most 0.0079 lower; their
+        Largest pole of the disturbance filters (the others are at most ``POLE_SPREAD`` = 0.0079 lower; their
         bandwidth around 3/rev and 4/rev: the closer to 1, the more nearly periodic the
         modelled baseline), and forgetting factor of the performance weight.
     noise : float
@@ -390,10 +392,9 @@ class PlantWeights:
                                                       f"got {self.disturbance!r}")
         if self.disturbance == "mixed" and not 0.0 < real_number("coherence", self.coherence) < 1.0:
             raise InvalidArgumentError("coherence", f"must be strictly between 0 and 1, got {self.coherence!r}")
-        spread = 13 * CHANNEL_SPLIT + POLE_SPLIT
-        if not (spread < real_number("r_dist", self.r_dist) < 1.0):
-            raise InvalidArgumentError("r_dist", f"must be in ({spread:g}, 1) (its filters reach r_dist - {spread:g}), "
-                                                 f"got {self.r_dist!r}")
+        if not (POLE_SPREAD < real_number("r_dist", self.r_dist) < 1.0):
+            raise InvalidArgumentError("r_dist", f"must be in ({POLE_SPREAD:g}, 1) (its filters reach r_dist - "
+                                                 f"{POLE_SPREAD:g}), got {self.r_dist!r}")
         if not (POLE_SPLIT < real_number("r_perf", self.r_perf) < 1.0):
             raise InvalidArgumentError("r_perf", f"must be in ({POLE_SPLIT:g}, 1), got {self.r_perf!r}")
 
